@@ -1,0 +1,1 @@
+"""Reports render stored benchmark results into tables and plots; they never recompute results."""

@@ -1,0 +1,33 @@
+# graspfactory — the two commands a fresh machine needs are `make demo` and `make test`.
+SHELL := /bin/bash
+export MUJOCO_GL ?= egl
+export RAY_USAGE_STATS_ENABLED := 0
+PY := .venv/bin/python
+GF := .venv/bin/graspfactory
+
+.PHONY: setup demo test test-all lint bench clean
+
+setup:                     ## install Debian packages + .venv (idempotent)
+	@bash scripts/install.sh
+
+demo: setup                ## generate the quickstart dataset into ./out and print what was made
+	$(GF) generate scene_specs/quickstart.yaml --out out/quickstart.zarr --overwrite
+	$(GF) inspect out/quickstart.zarr
+
+test: setup                ## the default test suite (what CI runs)
+	$(PY) -m pytest -q
+
+test-all: setup            ## every test, slow ones included
+	$(PY) -m pytest -q -m ""
+
+lint: setup
+	$(PY) -m ruff check factory labelers models benchmarks reports tests
+
+bench: setup               ## performance scripts (print figures; see docs/PERFORMANCE.md)
+	$(PY) benchmarks/perf/factory_throughput.py
+	$(PY) benchmarks/perf/labelers_throughput.py
+	$(PY) benchmarks/perf/models_latency.py
+	$(PY) benchmarks/perf/convert_throughput.py
+
+clean:
+	rm -rf out .pytest_cache
