@@ -165,6 +165,7 @@ class GraspOutcome(enum.IntEnum):
     TWO_OBJECTS = 6  #: more than one object ended up in the hand
     OBJECT_EJECTED = 7  #: the object was pushed away / flew off while closing
     DROPPED_ON_SHAKE = 8  #: dropped during the shake phase
+    FAILED = 9  #: the trial failed, reason not recorded (imported labels: ACRONYM flex, VGN)
 
 
 class Sampler(enum.IntEnum):

@@ -53,7 +53,8 @@ class GripperSpec:
         ``T_grasp_base`` is a translation by (0, 0, −base_offset).
     max_force : N, grip force limit used by the physics trials (total, both fingers).
     mass : kg, hand mass in the physics trials.
-    friction : sliding friction of the finger pads.
+    friction : sliding friction of the finger pads in the physics trials. MuJoCo uses the larger of the two
+        geoms' frictions, so the default 0 lets each object's own friction govern its grasps.
     mesh_dir : str, optional directory of visual meshes (the Franka preset points at pybullet_data).
     """
 
@@ -67,7 +68,7 @@ class GripperSpec:
     base_offset: float
     max_force: float = 40.0
     mass: float = 0.7
-    friction: float = 1.0
+    friction: float = 0.0
     mesh_dir: str = ""
 
     def __post_init__(self) -> None:
@@ -114,7 +115,7 @@ def _franka() -> GripperSpec:
     return GripperSpec(
         name="franka", max_opening=0.08, finger_length=0.05, finger_width=0.021, finger_thickness=0.012,
         tip_offset=0.0088, palm=PalmSpec(length=0.204, width=0.063, thickness=0.0622), base_offset=0.1034,
-        max_force=40.0, mass=0.73, friction=1.0, mesh_dir="pybullet_data:franka_panda/meshes",
+        max_force=40.0, mass=0.73, friction=0.0, mesh_dir="pybullet_data:franka_panda/meshes",
     )
 
 
@@ -123,7 +124,7 @@ def _robotiq_2f85() -> GripperSpec:
     return GripperSpec(
         name="robotiq_2f85", max_opening=0.085, finger_length=0.045, finger_width=0.022, finger_thickness=0.012,
         tip_offset=0.01, palm=PalmSpec(length=0.135, width=0.06, thickness=0.09), base_offset=0.145,
-        max_force=100.0, mass=0.9, friction=1.0,
+        max_force=100.0, mass=0.9, friction=0.0,
     )
 
 
@@ -147,9 +148,12 @@ class SuctionCupSpec:
     Attributes (SI units)
     ---------------------
     radius : m, cup rim radius (SuctionNet: 0.01).
-    rim_points : number of perimeter vertices of the polygon that stands for the rim (SuctionNet: 72).
-    height : m, cup height (cone length) used for the spring deformation ratio.
-    max_deformation : relative perimeter-spring stretch at which the seal fails (seal score reaches 0).
+    rim_points : number of perimeter vertices of the polygon that stands for the rim (Dex-Net 3.0: 8;
+        SuctionNet bins the rim into 72).
+    height : m, cup height; the cone (flexion) springs run from the apex ``height`` above the rim plane
+        to each rim vertex, rest length sqrt(height² + radius²).
+    max_deformation : spring deformation ratio at which the seal score reaches 0 (seal = 1 − Δl_max / this;
+        1.0 is SGSIN's eq. 13 with σ = 1).
     max_torque : N·m, maximum tolerated torque (SuctionNet: k·r·π with k = 15.6 N/m·… → 0.49 for r = 0.01).
     approach_length : m, length of the approach cylinder checked for collision (SuctionNet: 0.1).
     approach_clearance : m, the first part of the approach cylinder above the point that is not checked
@@ -158,9 +162,9 @@ class SuctionCupSpec:
     """
 
     radius: float = 0.01
-    rim_points: int = 72
+    rim_points: int = 12
     height: float = 0.01
-    max_deformation: float = 0.2
+    max_deformation: float = 0.5
     max_torque: float = 15.6 * 0.01 * np.pi
     approach_length: float = 0.1
     approach_clearance: float = 0.01

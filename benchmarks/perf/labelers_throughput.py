@@ -1,0 +1,328 @@
+"""Labeler throughput per core, each stage against a straightforward per-grasp Python loop in the same run,
+plus the agreement of analytic labels with physics outcomes and the positive fraction per labeler.
+
+    python -m benchmarks.perf.labelers_throughput                     # 3 vgn-pile scenes, agreement on them
+    python -m benchmarks.perf.labelers_throughput --scenes 50         # agreement on 50 scenes (minutes)
+    python -m benchmarks.perf.labelers_throughput --source primitives # boxes/cylinders/spheres, no assets needed
+
+Scenes: ``scene_specs/vgn-pile.yaml`` built by the factory (pybullet ``random_urdfs`` 000–049, about 9 cm,
+Poisson(4)+1 objects, pile layout, settled), with ``objects.decomposition.method=convex_hull`` so that no
+CoACD run is needed (one convex part per object for FCL and MuJoCo). ``--source primitives`` uses
+``labelers.testing.clutter_state`` instead. The labels are those of a VGN-like spec: 120 surface points × 6 yaws,
+FCL on the swept hand, force closure over μ ∈ {0.2 … 1.2}, a MuJoCo trial (approach, close, lift 0.1 m) for
+every collision-free candidate, VGN's widest-run rule.
+
+Goals (issue 3, 2-core machine, per core): fully labelled vgn-pile scene <= 1.7 s (VGN's generator: 17 s);
+>= 100 physics trials/s; >= 20,000 candidates/s through collision + force closure; >= 50,000 suction points/s.
+Everything runs in one process on one core. Concurrent load distorts the figures (the load average is printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import pathlib
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+VGN_SECONDS_PER_SCENE = 17.0
+VGN_TRIALS_PER_SECOND = 42.0
+
+
+def _clock() -> float:
+    """CPU seconds of this process (per-core throughput = work / CPU time; robust to other processes
+    sharing the cores). ``--wall`` switches to wall-clock time."""
+    return time.perf_counter() if os.environ.get("GF_BENCH_WALL") else time.process_time()
+
+
+def _timeit(fn, *a, repeat: int = 1, **kw):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t = _clock()
+        out = fn(*a, **kw)
+        best = min(best, _clock() - t)
+    return best, out
+
+
+# ---------------------------------------------------------------------------------------------- scenes
+
+def vgn_pile_states(n: int, seed: int = 0) -> list:
+    """``n`` settled vgn-pile scenes of random_urdfs 000–049 (see module docstring)."""
+    from factory.assets import build_library
+    from factory.rng import scene_rng
+    from factory.scene import build_scene
+    from factory.spec import load_spec
+
+    spec = load_spec(ROOT / "scene_specs" / "vgn-pile.yaml", overrides=["objects.decomposition.method=convex_hull"])
+    lib = build_library(spec.objects, base_dir=ROOT / "scene_specs", cache_dir=pathlib.Path(tempfile.mkdtemp()))
+    keep = tuple(a for a in lib.assets if a.asset_id.rsplit("/", 1)[-1].isdigit()
+                 and int(a.asset_id.rsplit("/", 1)[-1]) < 50)
+    lib = dataclasses.replace(lib, assets=keep or lib.assets)
+    out, i = [], 0
+    while len(out) < n and i < 4 * n + 10:
+        rng = scene_rng(seed, i, "scene")
+        count = int(spec.objects.count.sample(rng))
+        assets = lib.sample(rng, count, spec.objects.size, spec.objects.density, spec.objects.friction)
+        try:
+            st = build_scene(spec, assets, rng)
+            if len(st.assets):
+                out.append(st)
+        except Exception:  # noqa: BLE001 - a scene that fails to build is skipped in a benchmark
+            pass
+        i += 1
+    return out
+
+
+def primitive_states(n: int, seed: int = 0) -> list:
+    from labelers.testing import clutter_state
+
+    rng = np.random.default_rng(seed)
+    return [clutter_state(rng, int(rng.poisson(4) + 1)) for _ in range(n)]
+
+
+# ---------------------------------------------------------------------------------------------- loops
+
+def sample_loop(points, normals, rng, n_points, yaws, depth, tip_offset):
+    """Per-grasp Python loop equivalent of ``sample_surface_normal``."""
+    from labelers.grasp import frame_from_axes
+
+    out = []
+    ok = np.flatnonzero(normals[:, 2] > -0.1)
+    for _ in range(n_points):
+        i = ok[int(rng.integers(len(ok)))]
+        d = rng.uniform(*depth)
+        z = -normals[i]
+        ref = np.array([0.0, 1.0, 0.0]) if abs(z[0]) > 0.99 else np.array([1.0, 0.0, 0.0])
+        R0 = frame_from_axes(z, ref)
+        for a in np.linspace(0, np.pi, yaws):
+            c, s = np.cos(a), np.sin(a)
+            R = R0 @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+            out.append((points[i] + (d - tip_offset) * z, R))
+    return out
+
+
+def contacts_fc_loop(geom, gripper, pos, R, mus):
+    from labelers.collision import finger_contacts
+    from labelers.quality import min_mu_loop
+
+    res = []
+    for i in range(len(pos)):
+        fc = finger_contacts(geom, gripper, pos[i:i + 1], R[i:i + 1])
+        res.append(min_mu_loop(fc.points, fc.normals, mus)[0] if fc.valid[0] else np.inf)
+    return np.asarray(res)
+
+
+# ---------------------------------------------------------------------------------------------- main
+
+def run(states: list, *, loop_scenes: int = 1, physics_loop_trials: int = 10) -> dict[str, Any]:
+    from factory.payloads import GraspOutcome
+    from factory.spec.errors import Ctx
+    from labelers import run_labels
+    from labelers.collision import SceneCollider, check_collision, check_collision_loop, finger_contacts
+    from labelers.gripper import preset
+    from labelers.physics import GraspSimulator
+    from labelers.quality import min_friction, min_mu_over_list
+    from labelers.samplers import sample_surface_normal
+    from labelers.scene import SceneGeometry
+    from labelers.spec import parse_labels
+    from labelers.suction import suction_scores, suction_scores_loop
+    from labelers.testing import make_record
+
+    g = preset("franka")
+    mus = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
+    labels = parse_labels({
+        "grasps": {"sampler": {"type": "surface_normal", "points": 120, "yaws": 6, "keep": "all"},
+                   "collision": True, "force_closure": {"mu": list(mus), "success_mu": 0.4},
+                   "physics": {"lift": 0.1, "shake": False}},
+        "suction": False, "graspness": False}, Ctx())
+    acc: dict[str, list] = {k: [] for k in (
+        "sample_s", "sample_n", "sample_loop_s", "sample_loop_n", "coll_s", "coll_n", "coll_loop_s", "coll_loop_n",
+        "fc_s", "fc_n", "fc_loop_s", "fc_loop_n", "phys_s", "phys_n", "phys_loop_s", "phys_loop_n", "suc_s", "suc_n",
+        "suc_loop_s", "suc_loop_n", "scene_s", "scene_naive_s", "scene_naive_n", "trials_per_scene", "objects")}
+    agree = {"n": 0, "tp": 0, "fp": 0, "fn": 0, "tn": 0, "at_object_friction_agree": 0}
+    pos_frac: dict[str, list] = {k: [] for k in ("collision_free", "force_closure@0.4", "physics_success_of_run",
+                                                 "final_success", "vgn_label_any_yaw", "suction_score>0.5",
+                                                 "antipodal_final_success")}
+    for si, st in enumerate(states):
+        rng = np.random.default_rng(si)
+        rec = make_record(st, cloud_points=2000, seed=si)
+        acc["objects"].append(len(st.assets))
+        # --- full scene (the headline figure): geometry + sampling + FCL + contacts + FC + physics
+        t_scene, ls = _timeit(run_labels, labels, g, rec, np.random.default_rng(100 + si))
+        G = ls.grasps
+        acc["scene_s"].append(t_scene)
+        ran = G.physics != GraspOutcome.NOT_RUN
+        acc["trials_per_scene"].append(int(ran.sum()))
+        an = (G.min_mu <= 0.4) & ~G.collision
+        ph = G.physics == GraspOutcome.SUCCESS
+        agree["n"] += int(ran.sum())
+        agree["tp"] += int((an & ph)[ran].sum())
+        agree["fp"] += int((an & ~ph)[ran].sum())
+        agree["fn"] += int((~an & ph)[ran].sum())
+        agree["tn"] += int((~an & ~ph)[ran].sum())
+        fr = np.array([st.assets[k].friction if k >= 0 else 0.0 for k in G.object_index])
+        an_f = (G.min_mu <= fr + 1e-6) & ~G.collision  # analytic at the object's own friction
+        agree["at_object_friction_agree"] += int((an_f == ph)[ran].sum())
+        pos_frac["collision_free"].append(float((~G.collision).mean()))
+        pos_frac["force_closure@0.4"].append(float(an.mean()))
+        if ran.any():
+            pos_frac["physics_success_of_run"].append(float(ph[ran].mean()))
+        pos_frac["final_success"].append(float(G.success.mean()))
+        pos_frac["vgn_label_any_yaw"].append(float(G.success.reshape(-1, 6).any(axis=1).mean()))
+
+        # --- stages separately
+        geom = SceneGeometry(st)
+        p, n, o = geom.sample_surface(480, rng)
+        ts, c = _timeit(sample_surface_normal, p, n, rng, n_points=120, yaws=6, tip_offset=g.tip_offset,
+                        object_index=o, repeat=3)
+        acc["sample_s"].append(ts)
+        acc["sample_n"].append(len(c))
+        col = SceneCollider(geom)
+        tc, hit = _timeit(check_collision, col, g, c.position, c.R, approach=0.05)
+        acc["coll_s"].append(tc)
+        acc["coll_n"].append(len(c))
+        free = np.flatnonzero(~hit)
+        # contacts + force closure on *every* candidate (as a grid labeler would), to measure its rate
+        def fc_all(pos, R):
+            fc = finger_contacts(geom, g, pos, R)
+            return min_mu_over_list(np.where(fc.valid, min_friction(fc.points, fc.normals), np.inf), mus)
+        tf, _ = _timeit(fc_all, c.position, c.R)
+        acc["fc_s"].append(tf)
+        acc["fc_n"].append(len(c))
+        sim = GraspSimulator(st, g, labels.grasps.physics)
+        if len(free):
+            tp, _ = _timeit(sim.run, c.position[free], c.R[free], c.object_index[free])
+            acc["phys_s"].append(tp)
+            acc["phys_n"].append(len(free))
+        sp, sn, so = geom.sample_surface(20000, rng)
+        from labelers.gripper import SuctionCupSpec
+
+        tsu, sc = _timeit(suction_scores, geom, sp, sn, so, SuctionCupSpec())
+        acc["suc_s"].append(tsu)
+        acc["suc_n"].append(len(sp))
+        pos_frac["suction_score>0.5"].append(float((sc.score > 0.5).mean()))
+        anti = parse_labels({"grasps": {"sampler": {"type": "antipodal", "pairs": 120, "rolls": 6},
+                                        "physics": False}}, Ctx())
+        pos_frac["antipodal_final_success"].append(float(run_labels(anti, g, rec, np.random.default_rng(si))
+                                                         .grasps.success.mean()))
+        if si < loop_scenes:  # the straightforward per-grasp loops, same inputs
+            tsl, cl = _timeit(sample_loop, p, n, np.random.default_rng(0), 120, 6, (-0.005, 0.055), g.tip_offset)
+            acc["sample_loop_s"].append(tsl)
+            acc["sample_loop_n"].append(len(cl))
+            k = min(len(c), 240)
+            tcl, hl = _timeit(check_collision_loop, col, g, c.position[:k], c.R[:k], approach=0.05)
+            acc["coll_loop_s"].append(tcl)
+            acc["coll_loop_n"].append(k)
+            tfl, _ = _timeit(contacts_fc_loop, geom, g, c.position[:k], c.R[:k], mus)
+            acc["fc_loop_s"].append(tfl)
+            acc["fc_loop_n"].append(k)
+            # physics loop: a fresh model per trial (as VGN re-spawns its hand), every candidate tried
+            m = min(physics_loop_trials, len(c))
+            t0 = _clock()
+            for i in range(m):
+                GraspSimulator(st, g, labels.grasps.physics).trial(c.position[i], c.R[i], int(c.object_index[i]))
+            acc["phys_loop_s"].append(_clock() - t0)
+            acc["phys_loop_n"].append(m)
+            # a naive full scene: a physics trial for every one of the 720 candidates (no FCL short-cut), reusing
+            # one model; plus the analytic per-grasp loops extrapolated from the 240-candidate subset
+            t0 = _clock()
+            sim.run(c.position, c.R, c.object_index)
+            acc["scene_naive_s"].append(_clock() - t0 + (tcl + tfl) * len(c) / k + tsl)
+            acc["scene_naive_n"].append(len(c))
+            m2 = min(200, len(sp))
+            tsul, _ = _timeit(suction_scores_loop, geom, sp[:m2], sn[:m2], so[:m2], SuctionCupSpec())
+            acc["suc_loop_s"].append(tsul)
+            acc["suc_loop_n"].append(m2)
+
+    def rate(k):
+        s, n = sum(acc[k + "_s"]), sum(acc[k + "_n"])
+        return n / s if s > 0 else float("nan")
+
+    res = {
+        "scenes": len(states),
+        "objects_per_scene": float(np.mean(acc["objects"])) if acc["objects"] else 0.0,
+        "sampling_candidates_per_s": rate("sample"), "sampling_loop_candidates_per_s": rate("sample_loop"),
+        "collision_candidates_per_s": rate("coll"), "collision_loop_candidates_per_s": rate("coll_loop"),
+        "force_closure_candidates_per_s": rate("fc"), "force_closure_loop_candidates_per_s": rate("fc_loop"),
+        "physics_trials_per_s": rate("phys"), "physics_loop_trials_per_s": rate("phys_loop"),
+        "suction_points_per_s": rate("suc"), "suction_loop_points_per_s": rate("suc_loop"),
+        "scene_s_mean": float(np.mean(acc["scene_s"])), "scene_s_max": float(np.max(acc["scene_s"])),
+        "scene_naive_s": float(np.mean(acc["scene_naive_s"])) if acc["scene_naive_s"] else float("nan"),
+        "labels_per_scene": 120, "candidates_per_scene": 720,
+        "trials_per_scene_mean": float(np.mean(acc["trials_per_scene"])),
+        "agreement": agree,
+        "positive_fraction": {k: (float(np.mean(v)) if v else float("nan")) for k, v in pos_frac.items()},
+    }
+    cf = sum(acc["coll_s"]) + sum(acc["fc_s"]) * (sum(acc["phys_n"]) / max(sum(acc["fc_n"]), 1))
+    res["collision_plus_force_closure_candidates_per_s"] = sum(acc["coll_n"]) / cf if cf > 0 else float("nan")
+    cfl = (sum(acc["coll_loop_s"]) + sum(acc["fc_loop_s"]) * 0.05) / max(sum(acc["coll_loop_n"]), 1)
+    res["collision_plus_force_closure_loop_candidates_per_s"] = 1.0 / cfl if cfl > 0 else float("nan")
+    a = agree
+    res["agreement_fraction"] = (a["tp"] + a["tn"]) / a["n"] if a["n"] else float("nan")
+    res["agreement_fraction_at_object_friction"] = a["at_object_friction_agree"] / a["n"] if a["n"] else float("nan")
+    return res
+
+
+def _print(res: dict[str, Any], load: tuple[float, float, float]) -> None:
+    clock = "wall clock" if os.environ.get("GF_BENCH_WALL") else "process CPU time"
+    print(f"labelers throughput, one process (one core), timed by {clock}; "
+          f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print(f"scenes: {res['scenes']}  objects/scene: {res['objects_per_scene']:.1f}")
+    rows = [
+        ("sampling (surface_normal)", "candidates/s", "sampling_candidates_per_s", "sampling_loop_candidates_per_s"),
+        ("collision (FCL, swept hand)", "candidates/s", "collision_candidates_per_s",
+         "collision_loop_candidates_per_s"),
+        ("contacts + force closure", "candidates/s", "force_closure_candidates_per_s",
+         "force_closure_loop_candidates_per_s"),
+        ("collision + force closure (pile mix)", "candidates/s", "collision_plus_force_closure_candidates_per_s",
+         "collision_plus_force_closure_loop_candidates_per_s"),
+        ("physics trials (approach, close, lift)", "trials/s", "physics_trials_per_s", "physics_loop_trials_per_s"),
+        ("suction (seal, wrench, flatness, collision)", "points/s", "suction_points_per_s",
+         "suction_loop_points_per_s"),
+    ]
+    print(f"{'stage':46s} {'unit':13s} {'batched':>12s} {'per-grasp loop':>15s} {'ratio':>7s}")
+    for name, unit, k, kl in rows:
+        v, vl = res[k], res[kl]
+        print(f"{name:46s} {unit:13s} {v:12.0f} {vl:15.0f} {v / vl if vl == vl and vl > 0 else float('nan'):7.1f}")
+    print(f"fully labelled vgn-pile scene (120 points x 6 yaws, every candidate decided): "
+          f"{res['scene_s_mean']:.2f} s mean, {res['scene_s_max']:.2f} s max; "
+          f"{res['trials_per_scene_mean']:.0f} trials/scene; VGN generator {VGN_SECONDS_PER_SCENE:.0f} s "
+          f"-> {VGN_SECONDS_PER_SCENE / res['scene_s_mean']:.1f}x; naive loop {res['scene_naive_s']:.2f} s")
+    a = res["agreement"]
+    print(f"analytic (min_mu <= 0.4) vs physics on {a['n']} trials: agreement {res['agreement_fraction']:.3f} "
+          f"(tp {a['tp']}, fp {a['fp']}, fn {a['fn']}, tn {a['tn']}); "
+          f"at each object's own friction: {res['agreement_fraction_at_object_friction']:.3f}")
+    print("positive fraction per labeler: " + ", ".join(f"{k} {v:.3f}" for k, v in res["positive_fraction"].items()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenes", type=int, default=3, help="scenes to label (50 for the agreement figure)")
+    ap.add_argument("--source", choices=("vgn-pile", "primitives"), default="vgn-pile")
+    ap.add_argument("--loop-scenes", type=int, default=1, help="scenes on which the per-grasp loops also run")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=pathlib.Path, default=None, help="also write the figures as JSON")
+    ap.add_argument("--wall", action="store_true", help="time with the wall clock instead of process CPU time")
+    args = ap.parse_args(argv)
+    if args.wall:
+        os.environ["GF_BENCH_WALL"] = "1"
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    states = vgn_pile_states(args.scenes, args.seed) if args.source == "vgn-pile" else \
+        primitive_states(args.scenes, args.seed)
+    res = run(states, loop_scenes=args.loop_scenes)
+    res["source"] = args.source
+    _print(res, os.getloadavg())
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

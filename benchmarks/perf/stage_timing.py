@@ -1,0 +1,148 @@
+"""Per-stage timing of scene building, rendering and fusion (the stages of ``factory.scene``,
+``factory.render`` and ``factory.fusion``), scene by scene, as the pipeline runs them.
+
+    python -m benchmarks.perf.stage_timing scene_specs/vgn-pile.yaml --scenes 20
+    python -m benchmarks.perf.stage_timing scene_specs/vgn-pile.yaml --scenes 20 --primitives   # no CoACD
+
+``time_stages`` is imported by ``benchmarks/perf/factory_throughput.py``. The object library is
+built first (with a warm CoACD cache that is quick; ``--primitives`` swaps the spec's sources for
+procedural primitives with convex-hull decomposition so a cold machine measures the same stages).
+The first scene warms the renderer (GL context) and is not counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PRIMITIVE_OVERRIDES = (
+    "objects.sources=[{type: primitives, set: random, count: 40, seed: 0}]",
+    "objects.decomposition={method: convex_hull}",
+    "objects.split=all",
+)
+
+
+def _median(x: Sequence[float]) -> float:
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overrides: Sequence[str] = (),
+                library: Any = None, warmup: int = 1) -> dict[str, float]:
+    """Run ``n_scenes`` scenes (after ``warmup`` uncounted ones) through assets → scene → render → fuse.
+
+    Returns medians in seconds: ``build_settle`` (build_scene per scene), ``render_per_view``,
+    ``fuse_per_view`` (the whole fuse stage / views), ``tsdf_per_view`` (TSDF integration only),
+    ``scene_total`` (scene + render + fuse, no labels, no write); the same keys with ``_cpu`` give
+    the process CPU seconds (less sensitive to other load on a shared machine); plus ``views_mean``,
+    ``objects_mean``, ``settle_steps_median``, ``failures``, ``scenes``, ``library_build``
+    (seconds, 0 when a library was passed), ``scenes_per_s`` (1 / median scene_total) and
+    ``load_avg_1min`` (the machine's load when it finished).
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from factory.fusion import fuse, tsdf_from_spec
+    from factory.pipeline.stages import sample_assets
+    from factory.render import render_views
+    from factory.rng import scene_rng
+    from factory.scene import build_scene
+    from factory.spec import load_spec
+
+    spec = load_spec(str(spec_path), list(overrides))
+    lib_s = 0.0
+    if library is None:
+        from factory.assets import build_library
+
+        t0 = time.perf_counter()
+        base = Path(spec_path).resolve().parent
+        if getattr(spec, "asset_root", None):
+            base = Path(spec.asset_root)
+        library = build_library(spec.objects, base_dir=base)
+        lib_s = time.perf_counter() - t0
+    keys = ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "scene_total")
+    rec: dict[str, list[float]] = {k: [] for k in keys + tuple(k + "_cpu" for k in keys) + ("views", "objects", "steps")}
+    clock = time.perf_counter
+    cpu = time.process_time
+    failures = 0
+    for i in range(int(n_scenes) + int(warmup)):
+        rng = scene_rng(int(spec.seed), i, "scene")
+        assets = sample_assets(spec, library, rng)
+        try:
+            t0, c0 = clock(), cpu()
+            state = build_scene(spec, assets, rng)
+            t1, c1 = clock(), cpu()
+            views = render_views(spec, state, scene_rng(int(spec.seed), i, "render"))
+            t2, c2 = clock(), cpu()
+            fuse(spec, state, views)
+            t3, c3 = clock(), cpu()
+            tsdf_from_spec(spec, views)
+            t4, c4 = clock(), cpu()
+        except Exception:  # noqa: BLE001 - a failed scene is counted, not timed
+            failures += int(i >= warmup)
+            continue
+        if i < warmup:
+            continue
+        v = max(views.num_views, 1)
+        rec["build_settle"].append(t1 - t0)
+        rec["render_per_view"].append((t2 - t1) / v)
+        rec["fuse_per_view"].append((t3 - t2) / v)
+        rec["tsdf_per_view"].append((t4 - t3) / v)
+        rec["scene_total"].append(t3 - t0)
+        rec["build_settle_cpu"].append(c1 - c0)
+        rec["render_per_view_cpu"].append((c2 - c1) / v)
+        rec["fuse_per_view_cpu"].append((c3 - c2) / v)
+        rec["tsdf_per_view_cpu"].append((c4 - c3) / v)
+        rec["scene_total_cpu"].append(c3 - c0)
+        rec["views"].append(views.num_views)
+        rec["objects"].append(len(state.assets))
+        rec["steps"].append(state.settle_steps)
+    total = _median(rec["scene_total"])
+    out = {k: _median(rec[k]) for k in keys + tuple(k + "_cpu" for k in keys)}
+    try:
+        load1 = os.getloadavg()[0]
+    except OSError:  # pragma: no cover
+        load1 = float("nan")
+    return {
+        **out,
+        "load_avg_1min": load1,
+        "scene_total_mean": float(np.mean(rec["scene_total"])) if rec["scene_total"] else float("nan"),
+        "scenes_per_s": 1.0 / total if total > 0 else float("nan"),
+        "views_mean": float(np.mean(rec["views"])) if rec["views"] else float("nan"),
+        "objects_mean": float(np.mean(rec["objects"])) if rec["objects"] else float("nan"),
+        "settle_steps_median": _median(rec["steps"]),
+        "failures": float(failures),
+        "scenes": float(len(rec["scene_total"])),
+        "library_build": lib_s,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("spec", help="scene spec YAML")
+    ap.add_argument("--scenes", type=int, default=20)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="spec override (repeatable)")
+    ap.add_argument("--primitives", action="store_true", help="procedural primitives instead of the spec's sources")
+    ap.add_argument("--json", action="store_true", help="print JSON only")
+    a = ap.parse_args(argv)
+    ov = list(PRIMITIVE_OVERRIDES if a.primitives else ()) + a.set
+    res = time_stages(a.spec, a.scenes, overrides=ov)
+    if a.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"spec {a.spec}  scenes {int(res['scenes'])}  failures {int(res['failures'])}  "
+          f"views/scene {res['views_mean']:.2f}  objects/scene {res['objects_mean']:.2f}")
+    for k in ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "scene_total"):
+        print(f"  {k:<18} {1000 * res[k]:8.1f} ms wall  {1000 * res[k + '_cpu']:8.1f} ms cpu  (median)")
+    cpu_total = res["scene_total_cpu"]
+    print(f"  scenes/s (1 core, no labels, no write): {res['scenes_per_s']:.2f} wall, "
+          f"{1.0 / cpu_total if cpu_total > 0 else float('nan'):.2f} by CPU time; load average {res['load_avg_1min']:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

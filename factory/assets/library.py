@@ -1,0 +1,210 @@
+"""The object library: prepared base assets (metres, unit scale) and seeded scaled instances of them.
+
+``build_library(spec.objects, base_dir=..., cache_dir=...)`` loads every source, repairs or rejects each mesh
+(rejections are recorded with their reason, the run goes on), decomposes it (cached CoACD, a convex hull,
+or itself when convex), assigns the deterministic train/test split and keeps the assets of the requested split.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import pathlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from factory.assets.decompose import HullCache, decompose, default_cache_dir
+from factory.assets.mesh import MeshRejected, mass_properties, mesh_hash, normalised_mesh, prepare_mesh
+from factory.assets.sources import SOURCES, RawAsset
+from factory.payloads import ObjectAsset
+from factory.spec.distributions import Distribution
+from factory.spec.schema import ObjectsSpec
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ObjectLibrary", "build_library", "split_of", "scale_asset", "Rejection"]
+
+#: (source, name, reason)
+Rejection = tuple[str, str, str]
+
+
+def split_of(asset_id: str, test_fraction: float) -> str:
+    """Deterministic split by asset id: ``"test"`` when sha256(id) as a fraction of 2^64 is below ``test_fraction``."""
+    u = int.from_bytes(hashlib.sha256(asset_id.encode("utf-8")).digest()[:8], "big") / 2.0**64
+    return "test" if u < test_fraction else "train"
+
+
+def scale_asset(base: ObjectAsset, scale: float, density: float, friction: float) -> ObjectAsset:
+    """An instance of a base asset (scale 1): vertices and hulls × ``scale``, mass = density·V·s³, inertia ∝ s⁵."""
+    if not scale > 0 or not density > 0:
+        raise ValueError(f"scale and density must be > 0, got scale={scale}, density={density}")
+    s = float(scale)
+    v = base.vertices * s
+    unit_mass = base.mass / base.density  # volume of the base, m³
+    return ObjectAsset(
+        asset_id=base.asset_id, source=base.source, mesh_hash=mesh_hash(v, base.faces), vertices=v,
+        faces=base.faces, hulls=tuple((hv * s, hf) for hv, hf in base.hulls), scale=s, density=float(density),
+        mass=float(density) * unit_mass * s**3, inertia=base.inertia / base.density * float(density) * s**5,
+        friction=float(friction), split=base.split)
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectLibrary:
+    """Prepared assets of one ``objects`` spec.
+
+    assets : tuple[ObjectAsset] — base assets of the selected split, unit scale (metres), density 1000 kg/m³
+        placeholder, in a deterministic order (sources in spec order, then by id).
+    rejected : tuple[(source, name, reason)] — meshes that failed to load or repair.
+    cache_hits / cache_misses : CoACD cache lookups during the build.
+    """
+
+    assets: tuple[ObjectAsset, ...]
+    rejected: tuple[Rejection, ...] = ()
+    cache_hits: int = 0
+    cache_misses: int = 0
+
+    def __len__(self) -> int:
+        return len(self.assets)
+
+    def index_of(self, asset_id: str) -> int:
+        for i, a in enumerate(self.assets):
+            if a.asset_id == asset_id:
+                return i
+        raise KeyError(f"asset {asset_id!r} is not in the library ({len(self.assets)} assets)")
+
+    def instance(self, asset_index: int, scale: float, density: float, friction: float) -> ObjectAsset:
+        """Exact rebuild of an instance: ``lib.instance(i, a.scale, a.density, a.friction)`` reproduces a
+        sampled ``a`` of base asset ``i`` (``scale`` is relative to the base asset)."""
+        return scale_asset(self.assets[asset_index], scale, density, friction)
+
+    def sample(self, rng: np.random.Generator, count: int, size_dist: Distribution | None,
+               density_dist: Distribution, friction_dist: Distribution,
+               scale_dist: Distribution | None = None) -> tuple[ObjectAsset, ...]:
+        """``count`` scaled instances of base assets drawn uniformly with replacement.
+
+        Each instance's largest extent is drawn from ``size_dist`` (m; ``None`` keeps the base size), then
+        multiplied by ``scale_dist`` (default 1); density (kg/m³) and friction come from their distributions.
+        """
+        if not self.assets:
+            raise ValueError("the object library is empty (every mesh was rejected or the split is empty); "
+                             f"rejected: {len(self.rejected)}; change objects.sources or objects.split")
+        out = []
+        for _ in range(int(count)):
+            i = int(rng.integers(len(self.assets)))
+            base = self.assets[i]
+            s = 1.0
+            if size_dist is not None:
+                s = float(size_dist.sample(rng)) / float(np.max(np.ptp(base.vertices, axis=0)))
+            if scale_dist is not None:
+                s *= float(scale_dist.sample(rng))
+            out.append(scale_asset(base, s, float(density_dist.sample(rng)), float(friction_dist.sample(rng))))
+        return tuple(out)
+
+    def summary(self) -> dict[str, int]:
+        return {"assets": len(self.assets), "rejected": len(self.rejected), "cache_hits": self.cache_hits,
+                "cache_misses": self.cache_misses}
+
+
+def _asset(raw: RawAsset, p, hulls, objects: ObjectsSpec) -> ObjectAsset:
+    density = 1000.0  # placeholder for base assets; instances get the spec's density
+    return ObjectAsset(asset_id=raw.asset_id, source=raw.source, mesh_hash=mesh_hash(p.vertices, p.faces),
+                       vertices=p.vertices, faces=p.faces, hulls=tuple(hulls), scale=1.0, density=density,
+                       mass=density * p.volume, inertia=p.inertia_unit * density, friction=1.0,
+                       split=split_of(raw.asset_id, objects.test_fraction))
+
+
+def _coacd_job(args: tuple[np.ndarray, np.ndarray, dict]) -> list:
+    from factory.assets.decompose import run_coacd
+
+    return run_coacd(*args)
+
+
+def build_library(objects_spec: ObjectsSpec, *, base_dir: str | os.PathLike[str] | None = None,
+                  cache_dir: str | os.PathLike[str] | HullCache | None = None, workers: int = 1) -> ObjectLibrary:
+    """Load, repair, decompose and split every object of ``objects_spec``.
+
+    ``cache_dir``: CoACD cache folder (or a :class:`HullCache`); default ``objects_spec.cache_dir``, then
+    ``$GRASPFACTORY_CACHE`` / ``~/.cache/graspfactory``. Meshes that fail are recorded in ``rejected``.
+    ``workers`` > 1 runs the CoACD cache misses in that many processes (one core each).
+    """
+    if isinstance(cache_dir, HullCache):
+        cache = cache_dir
+    else:
+        cache = HullCache(cache_dir or objects_spec.cache_dir or default_cache_dir())
+    h0, m0 = cache.hits, cache.misses
+    base = pathlib.Path(base_dir) if base_dir is not None else None
+    dec = objects_spec.decomposition
+    params = dec.coacd_params()
+    rejected: list[Rejection] = []
+    seen: set[str] = set()
+    prepared: list[tuple[RawAsset, object]] = []
+    for src in objects_spec.sources:
+        raws = SOURCES.get(src.type)(src, base)
+        if not raws:
+            rejected.append((src.type, str(getattr(src, "path", src.type)), "source matched no meshes"))
+        for raw in raws:
+            if raw.asset_id in seen:
+                rejected.append((raw.source, raw.name, f"duplicate asset id {raw.asset_id!r}"))
+                continue
+            seen.add(raw.asset_id)
+            try:
+                mesh, scale = raw.load()
+                prepared.append((raw, prepare_mesh(mesh, scale)))
+            except MeshRejected as e:
+                log.info("rejected %s: %s", raw.asset_id, e)
+                rejected.append((raw.source, raw.name, str(e)))
+    if objects_spec.split != "all":
+        prepared = [(r, p) for r, p in prepared if split_of(r.asset_id, objects_spec.test_fraction) == objects_spec.split]
+
+    # decomposition: convex meshes are their own hull; CoACD results come from the cache or are computed once
+    hulls: dict[str, tuple] = {}
+    pending: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    denorm: dict[str, tuple[np.ndarray, float, str]] = {}
+    for raw, p in prepared:
+        if p.convex or dec.method != "coacd":
+            hulls[raw.asset_id] = decompose(p.vertices, p.faces, convex=p.convex, method=dec.method,
+                                            params=params, cache=None)
+            continue
+        vn, fn, centre, extent, h = normalised_mesh(p.vertices, p.faces)
+        key = cache.key(h, params)
+        denorm[raw.asset_id] = (centre, extent, key)
+        if key not in pending and cache.load(key) is None:
+            pending[key] = (vn, fn)
+    if pending:
+        log.info("CoACD: decomposing %d meshes (%d workers); results are cached in %s", len(pending), workers,
+                 cache.root)
+        keys = list(pending)
+        jobs = [(pending[k][0], pending[k][1], params) for k in keys]
+        if workers > 1 and len(jobs) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+                results = list(ex.map(_coacd_job, jobs))
+        else:
+            results = [_coacd_job(j) for j in jobs]
+        for k, r in zip(keys, results, strict=True):
+            cache.store(k, r)
+            cache.misses += 1
+    for aid, (centre, extent, key) in denorm.items():
+        parts = cache.load(key)
+        if parts is None:  # pragma: no cover - the entry was just written
+            raise RuntimeError(f"hull cache entry {cache.path(key)} vanished")
+        if key not in pending:
+            cache.hits += 1
+        hulls[aid] = tuple((v * extent + centre, f) for v, f in parts)
+    assets = [_asset(raw, p, hulls[raw.asset_id], objects_spec) for raw, p in prepared]
+    return ObjectLibrary(tuple(assets), tuple(rejected), cache.hits - h0, cache.misses - m0)
+
+
+def volume_of(asset: ObjectAsset) -> float:
+    """Enclosed volume of an asset's mesh, m³."""
+    return mass_properties(asset.vertices, asset.faces)[0]
+
+
+def sizes(assets: Sequence[ObjectAsset]) -> np.ndarray:
+    """(N, 3) float64 bounding-box extents, m."""
+    return np.array([np.ptp(a.vertices, axis=0) for a in assets])

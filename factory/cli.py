@@ -1,0 +1,269 @@
+# ruff: noqa: T201  (a command line prints its results; library code never does)
+"""The ``graspfactory`` command line (also ``python -m factory``).
+
+Subcommands of other parts register themselves: ``models.cli.register(subparsers)`` and
+``factory.converters.cli.register(subparsers)``; a registered subcommand sets ``func`` with
+``parser.set_defaults(func=handler)``, where ``handler(args) -> int | None``.
+
+Bad input (a spec error, an output holding another dataset, a missing file) prints one line to
+stderr and exits with status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import sys
+from collections.abc import Sequence
+
+EPILOG = """\
+examples:
+  graspfactory generate scene_specs/quickstart.yaml --out out/quickstart.zarr
+  graspfactory generate scene_specs/vgn-pile.yaml --out data/pile.zarr --scenes 1000 --workers 8
+  graspfactory generate scene_specs/vgn-pile.yaml --out s3://bucket/pile.zarr --address auto   # a Ray cluster
+  graspfactory generate scene_specs/vgn-pile.yaml --out data/pile.zarr --set seed=3 --set camera.views=2
+  graspfactory inspect data/pile.zarr                  # spec, counts, failures by stage, sizes, time per stage
+  graspfactory inspect data/pile.zarr --json           # the same summary as JSON, for scripts
+  graspfactory inspect data/pile.zarr --scene 12 --png scene12.png
+  graspfactory validate data/pile.zarr                 # schema and value checks; non-zero exit on any problem
+
+Rerunning the same generate command resumes: committed shards are skipped. An output that holds a
+dataset of another spec is refused; --overwrite replaces it. Datasets are Zarr v3 (docs/DATASET.md);
+read them with factory.store.open_dataset(url). Spec keys: docs/SPECS.md.
+"""
+
+#: Modules whose ``register(subparsers)`` adds subcommands; only their own absence is tolerated.
+PLUGIN_MODULES = ("models.cli", "factory.converters.cli")
+
+
+class UsageError(Exception):
+    """Bad command-line input detected after parsing (exit 2)."""
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from factory.registry import RegistryError
+    from factory.spec.errors import SpecError
+    from factory.store.writer import StoreError
+    errs: list[type[BaseException]] = [SpecError, StoreError, UsageError, RegistryError, FileNotFoundError]
+    try:
+        from factory.converters import ConversionError
+        errs.append(ConversionError)
+    except ImportError:
+        pass
+    return tuple(errs)
+
+
+# ---------------------------------------------------------------------------------------------- generate
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from factory.pipeline import generate
+    from factory.spec import load_spec
+
+    overrides = list(args.set or [])
+    if args.scenes is not None:
+        if args.scenes < 1:
+            raise UsageError(f"--scenes must be >= 1, got {args.scenes}")
+        overrides.append(f"scenes={args.scenes}")
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    spec = load_spec(args.spec, overrides)
+    res = generate(spec, args.out, workers=args.workers, address=args.address, overwrite=args.overwrite,
+                   progress=not args.quiet, command=sys.argv)
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=1, sort_keys=True))
+        return 0
+    done = res.scenes_written
+    per_scene = {k: v / max(1, done + res.failures) for k, v in res.timings.items()}
+    print(f"{res.url}: wrote {done} scenes in {res.shards_written} shards"
+          + (f" (resumed: {res.shards_skipped} shards already committed)" if res.shards_skipped else "")
+          + f"; {res.scenes_planned} planned")
+    print(f"  failures: {res.failures}" + (f"  by stage: {res.failures_by_stage}" if res.failures else ""))
+    print(f"  objects: {res.objects} in the library, {res.rejected_objects} rejected"
+          + ("  (graspfactory inspect shows why)" if res.rejected_objects else ""))
+    print(f"  bytes written: {_mb(res.bytes_written)}; wall {res.wall_s:.1f} s (library {res.library_s:.1f} s)"
+          + (f"; {done / res.wall_s:.2f} scenes/s" if res.wall_s > 0 and done else ""))
+    if per_scene:
+        print("  time per scene: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in per_scene.items()))
+    return 0
+
+
+def _mb(n: float) -> str:
+    return f"{n / 1e6:.2f} MB"
+
+
+# ---------------------------------------------------------------------------------------------- inspect
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from factory.store import open_dataset
+
+    ds = open_dataset(args.url)
+    if args.png and args.scene is None:
+        raise UsageError("--png needs --scene N")
+    if args.scene is not None:
+        try:
+            rec = ds.by_scene_index(args.scene)
+        except KeyError:
+            failed = [f for f in ds.failures if f.scene_index == args.scene]
+            why = f"it failed in {failed[0].stage}: {failed[0].reason}" if failed else "it is not stored"
+            raise UsageError(f"scene {args.scene}: {why} (stored scenes: {_ranges(ds.scene_indices)})") from None
+        if args.png:
+            from factory.store.picture import scene_picture
+            out = scene_picture(rec, args.png)
+            print(f"wrote {out}")
+            return 0
+        info = {"index": rec.index, "seed": rec.seed, "objects": [a.asset_id for a in rec.scene.assets],
+                "views": rec.views.num_views, "image": list(rec.views.depth.shape[1:]),
+                "tsdf_resolution": rec.tsdf.resolution, "cloud": len(rec.cloud), "view_clouds": len(rec.view_clouds),
+                "grasps": len(rec.labels.grasps), "suction": len(rec.labels.suction),
+                "removed": list(rec.scene.removed)}
+        print(json.dumps(info, indent=1) if args.json else "\n".join(f"{k}: {v}" for k, v in info.items()))
+        return 0
+    s = ds.summary()
+    if args.json:
+        print(json.dumps(s, indent=1, sort_keys=True, default=str))
+        return 0
+    print(f"{s['url']}: {s['name']}  spec {s['spec_hash'][:12]}  seed {s['seed']}  schema v{s['schema_version']}")
+    print(f"  scenes: {s['scenes']} stored of {s['scenes_planned']} planned; shards {s['shards']}/{s['shards_planned']}"
+          + ("" if s["complete"] else "  (incomplete: rerun generate to resume)"))
+    print(f"  failures: {s['failures']}" + (f"  by stage: {s['failures_by_stage']}" if s["failures"] else ""))
+    for f in s["failure_log"][:10]:
+        print(f"    scene {f['scene_index']} [{f['stage']}] {f['reason']}")
+    print(f"  objects: {s['objects']} in the library, {s['rejected_objects']} rejected")
+    for r in s["rejected"][:20]:
+        print(f"    rejected {r['source']}/{r['name']}: {r['reason']}")
+    print("  rows: " + ", ".join(f"{k} {v}" for k, v in s["rows"].items()))
+    print(f"  bytes: {_mb(s['bytes'])} stored ({_mb(s['raw_bytes'])} uncompressed)")
+    if s["time_per_scene_s"]:
+        print("  time per scene: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in s["time_per_scene_s"].items()))
+    prov = s.get("provenance", {})
+    if prov:
+        print(f"  made by graspfactory {prov.get('packages', {}).get('graspfactory')} "
+              f"git {str(prov.get('git_revision'))[:10]} on {prov.get('created_at')}")
+    return 0
+
+
+def _ranges(xs: Sequence[int]) -> str:
+    if not xs:
+        return "none"
+    xs = sorted(xs)
+    out, lo, prev = [], xs[0], xs[0]
+    for x in xs[1:] + [None]:  # type: ignore[list-item]
+        if x is not None and x == prev + 1:
+            prev = x
+            continue
+        out.append(f"{lo}" if lo == prev else f"{lo}-{prev}")
+        if x is not None:
+            lo = prev = x
+    return ",".join(out)
+
+
+# ---------------------------------------------------------------------------------------------- validate
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from factory.store import validate
+
+    problems = validate(args.url, values=not args.schema_only)
+    if args.json:
+        print(json.dumps({"url": args.url, "ok": not problems, "problems": problems}, indent=1))
+    else:
+        for p in problems:
+            print(p)
+        if not problems:
+            from factory.store import open_dataset
+            ds = open_dataset(args.url)
+            print(f"{args.url}: OK ({len(ds)} scenes in {len(ds.entries)} shards, {len(ds.failures)} recorded failures)")
+        else:
+            print(f"{args.url}: {len(problems)} problem(s)", file=sys.stderr)
+    return 1 if problems else 0
+
+
+# ---------------------------------------------------------------------------------------------- parser
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse's usage block is noise here)
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="graspfactory", description="Manufacture robotic-grasping datasets from a YAML scene spec: "
+                "settled clutter in MuJoCo, depth views, TSDFs, grasp and suction labels, in Zarr shards.",
+                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    g = sub.add_parser("generate", help="generate a dataset from a scene spec (resumes an interrupted run)",
+                       description="Generate scenes from SPEC into the dataset at --out. Rerunning resumes.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    g.add_argument("spec", metavar="SPEC", help="YAML scene spec, e.g. scene_specs/quickstart.yaml")
+    g.add_argument("--out", required=True, metavar="URL", help="dataset location: a path or an fsspec URL (s3://…)")
+    g.add_argument("--scenes", type=int, metavar="N", help="number of scenes (overrides the spec's scenes)")
+    g.add_argument("--workers", type=int, default=1, metavar="N", help="parallel workers; > 1 runs on local Ray (default 1: serial)")
+    g.add_argument("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or ray://head:10001)")
+    g.add_argument("--overwrite", action="store_true", help="replace a dataset of another spec at --out")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a spec key before validation, e.g. --set camera.views=2 (repeatable)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--json", action="store_true", help="print the run summary as JSON")
+    g.set_defaults(func=_cmd_generate)
+
+    i = sub.add_parser("inspect", help="summary of a dataset (or one scene, or a picture of it)",
+                       description="Spec, counts, failures by stage, rejected objects, rows per table, sizes, "
+                       "time per stage. With --scene N: that scene; with --png FILE: a picture of it.")
+    i.add_argument("url", metavar="URL")
+    i.add_argument("--json", action="store_true", help="machine-readable summary")
+    i.add_argument("--scene", type=int, metavar="N", help="global scene index")
+    i.add_argument("--png", metavar="FILE", help="write a PNG: depth views, TSDF slice, object outlines, best grasps")
+    i.set_defaults(func=_cmd_inspect)
+
+    v = sub.add_parser("validate", help="schema and value checks; exit status 1 on any problem",
+                       description="Check dtypes, shapes, offsets, finite values, quaternion norms and the manifest "
+                       "against the shards. Prints one line per problem; exit 1 when there is any.")
+    v.add_argument("url", metavar="URL")
+    v.add_argument("--json", action="store_true")
+    v.add_argument("--schema-only", action="store_true", help="skip the value checks (faster)")
+    v.set_defaults(func=_cmd_validate)
+
+    for name in PLUGIN_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name == name:  # that part is not built yet
+                continue
+            raise
+        mod.register(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        rc = args.func(args)
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+    except _user_errors() as e:
+        if debug:
+            raise
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        print(f"graspfactory: error: {msg}", file=sys.stderr)
+        return 2
+    except Exception as e:  # noqa: BLE001 - one line for users; --debug for the traceback
+        if debug:
+            raise
+        print(f"graspfactory: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''} (rerun with --debug "
+              "for the traceback)", file=sys.stderr)
+        return 1
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

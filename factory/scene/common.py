@@ -1,0 +1,157 @@
+"""Pieces shared by the layouts: settle parameters, random rotations, bounding radii, and the final
+settle → remove → re-settle loop that turns a simulated model into a :class:`SceneState`."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from factory.payloads import ObjectAsset, SceneState
+from factory.scene.mjcf import SceneModel, body_poses
+from factory.scene.settle import SceneBuildError, disable_object, outside_workspace, penetrations, settle
+
+__all__ = ["SettleParams", "Workspace", "random_rotation", "yaw_rotation", "bounding_radius", "finish_scene"]
+
+
+@dataclass(frozen=True)
+class SettleParams:
+    """Settling tolerances (``layout.settle`` in the spec).
+
+    lin_tol m/s, ang_tol rad/s (mean speeds over a window, see :func:`factory.scene.settle.settle`),
+    min_steps / max_steps physics steps per settle phase, timestep s,
+    penetration_tol m (deeper object contacts after settling remove the later object).
+    """
+
+    lin_tol: float = 5e-3
+    ang_tol: float = 0.05
+    max_steps: int = 5000
+    min_steps: int = 100
+    timestep: float = 0.002
+    penetration_tol: float = 0.005
+    #: the spec key prefix named in errors
+    key: str = "layout.settle"
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """World box [lo, hi] (m) and the table extent (x, y, m), centred on the workspace centre."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    table_size: np.ndarray
+
+    @property
+    def center(self) -> np.ndarray:
+        return 0.5 * (np.asarray(self.lo) + np.asarray(self.hi))
+
+    @property
+    def table_center(self) -> tuple[float, float]:
+        c = self.center
+        return float(c[0]), float(c[1])
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """(3, 3) rotation uniform on SO(3) (normalised Gaussian quaternion)."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def bounding_radius(asset: ObjectAsset) -> float:
+    """Largest distance (m) of a vertex from the object origin (the centre of mass)."""
+    v = np.asarray(asset.vertices)
+    if len(v) == 0:
+        v = np.concatenate([np.asarray(h[0]) for h in asset.hulls]) if asset.hulls else np.zeros((1, 3))
+    return float(np.linalg.norm(v, axis=1).max())
+
+
+def finish_scene(
+    sm: SceneModel,
+    assets: Sequence[ObjectAsset],
+    active: np.ndarray,
+    ws: Workspace,
+    params: SettleParams,
+    notes: list[str],
+    steps_so_far: int = 0,
+    what: str = "objects.count",
+) -> SceneState:
+    """Settle the active objects, remove those outside the workspace or interpenetrating (deeper than
+    ``params.penetration_tol``), re-settle after a removal, and return the :class:`SceneState` of the
+    objects that remain (renumbered 0..K'-1 in their original order).
+
+    Raises :class:`SceneBuildError` when the scene does not come to rest within
+    ``params.max_steps`` or when no object remains.
+    """
+    import mujoco
+
+    active = np.asarray(active, dtype=bool).copy()
+    radii = np.array([bounding_radius(a) for a in assets])
+    steps = steps_so_far
+    # each removal round removes >= 1 object, so K + 1 rounds bound the loop
+    for _ in range(len(assets) + 1):
+        res = settle(sm, active, lin_tol=params.lin_tol, ang_tol=params.ang_tol, max_steps=params.max_steps,
+                     min_steps=params.min_steps, radii=radii)
+        steps += res.steps
+        if not res.settled:
+            raise SceneBuildError(
+                f"scene did not settle within {params.max_steps} steps (largest speeds {res.max_lin:.3g} m/s, "
+                f"{res.max_ang:.3g} rad/s; tolerances {params.lin_tol:g} m/s, {params.ang_tol:g} rad/s): "
+                f"raise {params.key}.max_steps or loosen {params.key}.lin_tol / {params.key}.ang_tol"
+            )
+        mujoco.mj_forward(sm.model, sm.data)
+        removed_now: set[int] = set()
+        lo = np.asarray(ws.lo, dtype=float)
+        hi = np.asarray(ws.hi, dtype=float)
+        for k in outside_workspace(sm, active, lo, hi):
+            p = body_poses(sm)[k, :3, 3]
+            notes.append(f"candidate {k} ({assets[k].asset_id}): left the workspace (centre at {np.round(p, 3).tolist()})")
+            removed_now.add(int(k))
+        for a, b, depth in penetrations(sm):
+            if depth <= params.penetration_tol:
+                continue
+            victim = max(a, b) if b >= 0 else a
+            if victim in removed_now or not active[victim]:
+                continue
+            other = "the table" if b == -1 else (f"candidate {min(a, b)}" if b >= 0 else "a fixture")
+            notes.append(
+                f"candidate {victim} ({assets[victim].asset_id}): interpenetrates {other} by {depth * 1000:.1f} mm "
+                f"(> {params.key}.penetration_tol = {params.penetration_tol * 1000:.1f} mm)"
+            )
+            removed_now.add(victim)
+        if not removed_now:
+            break
+        for k in sorted(removed_now):
+            disable_object(sm, k)
+            active[k] = False
+        if not active.any():
+            break
+    keep = np.flatnonzero(active)
+    if len(keep) == 0:
+        raise SceneBuildError(
+            f"no object is left in the workspace after settling ({len(notes)} removed): "
+            f"check {what} and the layout's drop region / workspace.size"
+        )
+    T = body_poses(sm)[keep]
+    return SceneState(
+        assets=tuple(assets[k] for k in keep),
+        T_world_obj=T,
+        workspace_min=np.asarray(ws.lo, dtype=np.float64),
+        workspace_max=np.asarray(ws.hi, dtype=np.float64),
+        table_size=np.asarray(ws.table_size, dtype=np.float64),
+        removed=tuple(notes),
+        settle_steps=int(steps),
+    )

@@ -1,0 +1,208 @@
+"""Reading datasets: all committed shards as one indexable collection of SceneRecords (numpy only).
+
+Example::
+
+    from factory.store import open_dataset
+    ds = open_dataset("data/pile.zarr")          # or "s3://bucket/pile.zarr", "memory://x"
+    len(ds); rec = ds[12]                          # SceneRecord; rec.tsdf.tsdf is (40, 40, 40) float32
+    ds.summary()["failures_by_stage"]; ds.library.assets[0].vertices
+"""
+
+from __future__ import annotations
+
+import bisect
+import functools
+from collections import Counter
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
+
+from factory.payloads import FailureRecord, SceneRecord
+from factory.store import schema as S
+from factory.store.codec import SMALL_ARRAYS, decode_scene
+from factory.store.library import StoredLibrary, decode_library
+from factory.store.urls import Location
+from factory.store.writer import StoreError, read_root_attrs
+
+
+class ShardReader:
+    """One committed shard: per-scene arrays loaded on open, large arrays read per scene."""
+
+    def __init__(self, loc: Location, entry: dict[str, Any], library: StoredLibrary) -> None:
+        import zarr
+        self.entry = entry
+        self.name = entry["name"]
+        self.group = zarr.open_group(loc.url(S.SHARDS_DIR, self.name), mode="r")
+        self.has_rgb = bool(entry.get("has_rgb", False))
+        self.library = library
+        self.small = {p: self.group[p][...] for p in SMALL_ARRAYS}
+        self._arrays: dict[str, Any] = {}
+
+    def __len__(self) -> int:
+        return int(self.small["scene/index"].shape[0])
+
+    def array(self, path: str) -> Any:
+        a = self._arrays.get(path)
+        if a is None:
+            a = self._arrays[path] = self.group[path]
+        return a
+
+    def get(self, path: str, index: slice | int) -> np.ndarray:
+        return self.fetch({path: index})[path]
+
+    def fetch(self, requests: Mapping[str, slice | int]) -> dict[str, np.ndarray]:
+        """Read {path: rows} concurrently (one round trip on zarr's event loop instead of one per array)."""
+        import asyncio
+
+        from zarr.core.sync import sync
+
+        out: dict[str, np.ndarray] = {}
+        todo = []
+        for path, index in requests.items():
+            a = self.array(path)
+            if isinstance(index, slice) and index.stop <= index.start:  # zero rows: no I/O
+                out[path] = np.zeros((0, *a.shape[1:]), dtype=a.dtype if a.dtype.kind not in "OT" else str)
+            else:
+                todo.append((path, a, index))
+
+        async def run() -> list[Any]:
+            return await asyncio.gather(*(a._async_array.getitem(index) for _, a, index in todo))
+
+        for (path, _, _), value in zip(todo, sync(run()), strict=True):
+            out[path] = np.asarray(value)
+        return out
+
+    def record(self, s: int) -> SceneRecord:
+        return decode_scene(self.fetch, self.small, s, self.library, self.has_rgb)
+
+
+class Dataset:
+    """A graspfactory dataset: ``len(ds)``, ``ds[i]`` → :class:`SceneRecord` (i-th stored scene, in scene
+    index order), iteration, ``spec_dict``, ``spec_hash``, ``library``, ``failures``, ``summary()``."""
+
+    def __init__(self, url: str) -> None:
+        self.url = str(url)
+        self.loc = Location.from_url(self.url)
+        self.attrs = read_root_attrs(self.url)
+        version = int(self.attrs.get("schema_version", -1))
+        if version > S.SCHEMA_VERSION:
+            raise StoreError(f"{url}: schema version {version} is newer than this graspfactory ({S.SCHEMA_VERSION}); upgrade")
+        self.entries = [self.loc.read_json(S.MANIFEST_DIR, n) for n in self.loc.ls_names(S.MANIFEST_DIR)
+                        if n.startswith("shard-") and n.endswith(".json")]
+        self.entries.sort(key=lambda e: int(e["shard"]))
+        self._starts = np.cumsum([0] + [len(e["scenes"]) for e in self.entries]).tolist()
+
+    # ------------------------------------------------------------------ metadata
+    @property
+    def spec_dict(self) -> dict[str, Any]:
+        return dict(self.attrs["spec"])
+
+    @property
+    def spec_hash(self) -> str:
+        return str(self.attrs["spec_hash"])
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        return dict(self.attrs.get("provenance", {}))
+
+    @property
+    def num_shards_planned(self) -> int:
+        n, ss = int(self.attrs["num_scenes"]), int(self.attrs["shard_size"])
+        return -(-n // ss) if n else 0
+
+    @functools.cached_property
+    def library(self) -> StoredLibrary:
+        import zarr
+        g = zarr.open_group(self.loc.url(S.LIBRARY_GROUP), mode="r")
+        arrays = {a.path: g[a.path][...] for a in S.LIBRARY_ARRAYS}
+        rejected = tuple(tuple(str(x) for x in r) for r in g.attrs.get("rejected", []))
+        return StoredLibrary(decode_library(arrays), rejected)  # type: ignore[arg-type]
+
+    @property
+    def failures(self) -> list[FailureRecord]:
+        out = [FailureRecord(**f) for e in self.entries for f in e.get("failures", [])]
+        return sorted(out, key=lambda f: (f.scene_index, f.stage))
+
+    @property
+    def scene_indices(self) -> list[int]:
+        return [i for e in self.entries for i in e["scenes"]]
+
+    # ------------------------------------------------------------------ records
+    def __len__(self) -> int:
+        return int(self._starts[-1])
+
+    @functools.lru_cache(maxsize=8)  # noqa: B019 - a Dataset lives as long as its user wants it
+    def shard(self, k: int) -> ShardReader:
+        """Reader of the k-th committed shard (position in ``entries``)."""
+        return ShardReader(self.loc, self.entries[k], self.library)
+
+    def locate(self, i: int) -> tuple[int, int]:
+        """(committed shard position, row inside it) of the i-th stored scene."""
+        n = len(self)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"scene {i} out of range: the dataset holds {n} scenes")
+        k = bisect.bisect_right(self._starts, i) - 1
+        return k, i - self._starts[k]
+
+    def __getitem__(self, i: int) -> SceneRecord:
+        k, s = self.locate(int(i))
+        return self.shard(k).record(s)
+
+    def __iter__(self) -> Iterator[SceneRecord]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def by_scene_index(self, scene_index: int) -> SceneRecord:
+        """The scene whose global index (``SceneRecord.index``) is ``scene_index``."""
+        for k, e in enumerate(self.entries):
+            if scene_index in e["scenes"]:
+                return self.shard(k).record(e["scenes"].index(scene_index))
+        raise KeyError(f"scene index {scene_index} is not stored (failed or not generated yet)")
+
+    # ------------------------------------------------------------------ summary
+    def summary(self) -> dict[str, Any]:
+        """Counts, failures by stage, rows per table, bytes and time per stage (JSON-ready)."""
+        rows: Counter[str] = Counter()
+        timings: Counter[str] = Counter()
+        for e in self.entries:
+            rows.update(e.get("rows", {}))
+            timings.update(e.get("timings", {}))
+        n = len(self)
+        fails = self.failures
+        attempted = n + len(fails)
+        lib = self.library
+        nbytes = sum(int(e.get("bytes", 0)) for e in self.entries) + self.loc.du(S.LIBRARY_GROUP)
+        return {
+            "url": self.url,
+            "name": self.attrs.get("name", ""),
+            "spec_hash": self.spec_hash,
+            "seed": self.attrs.get("seed"),
+            "schema_version": self.attrs.get("schema_version"),
+            "scenes": n,
+            "scenes_planned": int(self.attrs["num_scenes"]),
+            "shards": len(self.entries),
+            "shards_planned": self.num_shards_planned,
+            "complete": len(self.entries) == self.num_shards_planned,
+            "failures": len(fails),
+            "failures_by_stage": dict(sorted(Counter(f.stage for f in fails).items())),
+            "failure_log": [{"scene_index": f.scene_index, "stage": f.stage, "reason": f.reason, "seed": f.seed}
+                            for f in fails[:50]],
+            "objects": len(lib),
+            "rejected_objects": len(lib.rejected),
+            "rejected": [{"source": r[0], "name": r[1], "reason": r[2]} for r in lib.rejected],
+            "rows": {k: int(rows.get(k, 0)) for k in ("scenes", "views", "objects", *S.TABLES)},
+            "bytes": int(nbytes),
+            "raw_bytes": int(sum(int(e.get("raw_bytes", 0)) for e in self.entries)),
+            "time_per_stage_s": {k: round(float(v), 4) for k, v in sorted(timings.items())},
+            "time_per_scene_s": {k: round(float(v) / attempted, 5) for k, v in sorted(timings.items())} if attempted else {},
+            "peak_rss_bytes_max": max((int(e.get("peak_rss_bytes", 0)) for e in self.entries), default=0),
+            "provenance": self.provenance,
+        }
+
+
+def open_dataset(url: str) -> Dataset:
+    """Open a dataset (local path or fsspec URL) for reading. Raises :class:`StoreError` if it is not one."""
+    return Dataset(url)

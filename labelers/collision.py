@@ -1,0 +1,230 @@
+"""Collision of the open hand with the scene, and the contacts its fingers make when they close.
+
+Collision (:func:`check_collision`): the gripper's three boxes (palm, two fingers; see
+``GripperSpec.boxes``) at the open width, each *swept* back ``approach`` m along −z (a box translated
+along one of its own axes sweeps exactly a longer box), against
+
+* the table slab (z ∈ [−0.05, 0], table_size) — an exact-in-z, AABB-in-xy numpy test;
+* every object's convex parts (``ObjectAsset.hulls``, the same parts MuJoCo collides) with python-fcl
+  box-vs-convex GJK, after a numpy AABB broad phase; the per-pose loop exits at the first hit.
+
+Convex parts make the test solid: an object lying wholly inside a swept box is caught, which a
+triangle-mesh (BVH) test would miss.
+
+Contacts (:func:`finger_contacts`): rays from each pad's inner face towards the other pad on a small
+(y, z) grid over the pad. Each finger stops at its first hit; both close symmetrically while the object
+slides, so the contact-derived width is ``w − t_left − t_right``. The contact point of a finger is the
+centroid of its rays that hit within ``patch`` of its first hit (restricted to the pad positions where both
+fingers' rays do so, when there are any), with the mean face normal there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from labelers.gripper import GripperSpec
+from labelers.scene import SceneGeometry
+
+
+def _fcl():
+    try:
+        import fcl
+    except ImportError as e:  # pragma: no cover
+        raise ImportError("collision checks need python-fcl: pip install python-fcl") from e
+    return fcl
+
+
+def swept_boxes(gripper: GripperSpec, width: float, approach: float) -> tuple[np.ndarray, np.ndarray]:
+    """(half extents (3, 3), centres (3, 3)) of palm, left and right finger, grasp frame, swept ``approach``."""
+    hs, cs = [], []
+    for _, h, c in gripper.boxes(width):
+        h = h.copy()
+        c = c.copy()
+        h[2] += approach / 2
+        c[2] -= approach / 2
+        hs.append(h)
+        cs.append(c)
+    return np.array(hs), np.array(cs)
+
+
+class SceneCollider:
+    """FCL objects of a scene's convex parts (world frame), built once per scene."""
+
+    def __init__(self, geom: SceneGeometry) -> None:
+        fcl = _fcl()
+        self.geom = geom
+        self.objs, self.owner, lo, hi = [], [], [], []
+        state = geom.state
+        for k, a in enumerate(state.assets):
+            T = np.asarray(state.T_world_obj[k], float)
+            hulls = a.hulls if len(a.hulls) else ((a.vertices, a.faces),)
+            for hv, hf in hulls:
+                v = np.asarray(hv, float) @ T[:3, :3].T + T[:3, 3]
+                f = np.asarray(hf, np.int64)
+                flat = np.hstack([np.full((len(f), 1), 3), f]).ravel()
+                self.objs.append(fcl.CollisionObject(fcl.Convex(v, len(f), flat), fcl.Transform()))
+                self.owner.append(k)
+                lo.append(v.min(0))
+                hi.append(v.max(0))
+        self.owner = np.asarray(self.owner, np.int64)
+        self.lo = np.asarray(lo).reshape(-1, 3)
+        self.hi = np.asarray(hi).reshape(-1, 3)
+        self.table_lo = geom.table_centre - geom.table_half
+        self.table_hi = geom.table_centre + geom.table_half
+        self._box_cache: dict[tuple, object] = {}
+        self._req = fcl.CollisionRequest()
+
+    def _box(self, half: np.ndarray):
+        key = tuple(np.round(half, 9))
+        if key not in self._box_cache:
+            fcl = _fcl()
+            self._box_cache[key] = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform())
+        return self._box_cache[key]
+
+    def check(self, position: np.ndarray, R: np.ndarray, half: np.ndarray, centre: np.ndarray,
+              table: bool = True) -> np.ndarray:
+        """(N,) bool: any of the boxes (half (B, 3), centre (B, 3), grasp frame) at poses (position (N, 3),
+        R (N, 3, 3)) intersects the table or a convex part."""
+        fcl = _fcl()
+        N = len(position)
+        if N == 0:
+            return np.zeros(0, bool)
+        # world centres and AABB half extents of each box: (N, B, 3)
+        wc = position[:, None, :] + np.einsum("nij,bj->nbi", R, centre)
+        ext = np.einsum("nij,bj->nbi", np.abs(R), half)
+        blo, bhi = wc - ext, wc + ext
+        hit = np.zeros(N, bool)
+        if table:
+            hit |= np.any(np.all((blo < self.table_hi) & (bhi > self.table_lo), axis=-1), axis=1)
+        if len(self.objs) == 0:
+            return hit
+        # broad phase: box AABB vs hull AABB, (N, B, H)
+        ov = np.all((blo[:, :, None, :] <= self.hi[None, None]) & (bhi[:, :, None, :] >= self.lo[None, None]), axis=-1)
+        todo = np.flatnonzero(~hit & ov.any(axis=(1, 2)))
+        boxes = [self._box(h) for h in half]
+        req = self._req
+        collide = fcl.collide
+        Result = fcl.CollisionResult
+        Transform = fcl.Transform
+        objs = self.objs
+        tn, tb, th = np.nonzero(ov[todo])  # candidate (pose, box, hull) pairs, pose-major
+        cur, cur_b, found = -1, -1, False
+        for a, b, h in zip(tn.tolist(), tb.tolist(), th.tolist()):
+            if a != cur:
+                cur, cur_b, found = a, -1, False
+            elif found:
+                continue
+            if b != cur_b:
+                n = todo[a]
+                boxes[b].setTransform(Transform(R[n], wc[n, b]))
+                cur_b = b
+            if collide(boxes[b], objs[h], req, Result()):
+                found = True
+                hit[todo[a]] = True
+        return hit
+
+
+def check_collision(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
+                    approach: float = 0.05, width: float | None = None, table: bool = True) -> np.ndarray:
+    """(N,) bool: the open hand (``width``, default max opening) collides at the grasp pose or anywhere on the
+    straight approach from ``approach`` m back along −z. position (N, 3) m world; R (N, 3, 3)."""
+    half, centre = swept_boxes(gripper, gripper.max_opening if width is None else width, approach)
+    return collider.check(np.asarray(position, float), np.asarray(R, float), half, centre, table=table)
+
+
+def check_collision_loop(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
+                         approach: float = 0.05) -> np.ndarray:
+    """Reference: the straightforward per-grasp loop (FCL on every part, no broad phase, no batching)."""
+    fcl = _fcl()
+    half, centre = swept_boxes(gripper, gripper.max_opening, approach)
+    out = np.zeros(len(position), bool)
+    table = fcl.CollisionObject(fcl.Box(*(2 * collider.geom.table_half)), fcl.Transform(collider.geom.table_centre))
+    for n in range(len(position)):
+        for b in range(3):
+            bo = fcl.CollisionObject(fcl.Box(*(2 * half[b])), fcl.Transform(R[n], position[n] + R[n] @ centre[b]))
+            if fcl.collide(bo, table, fcl.CollisionRequest(), fcl.CollisionResult()) or any(
+                    fcl.collide(bo, o, fcl.CollisionRequest(), fcl.CollisionResult()) for o in collider.objs):
+                out[n] = True
+                break
+    return out
+
+
+# ------------------------------------------------------------------------------------------ contacts
+
+
+@dataclass(frozen=True)
+class FingerContacts:
+    """Contacts of closing fingers for N grasps (world frame).
+
+    valid : (N,) bool, both fingers touch the same object.
+    width : (N,) float64 m, contact-derived opening (the open width where not valid).
+    points : (N, 2, 3) m, left (x < 0 side) and right contact (NaN where that finger touches nothing).
+    normals : (N, 2, 3), outward surface normals at the contacts (NaN where none).
+    object_index : (N,) int16, object touched (left finger's; −1 table/none). two_objects : (N,) bool.
+    """
+
+    valid: np.ndarray
+    width: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    object_index: np.ndarray
+    two_objects: np.ndarray
+
+
+def pad_grid(gripper: GripperSpec, rows: int = 3, levels: int = 5) -> np.ndarray:
+    """(rows·levels, 2) (y, z) ray offsets over a pad (0.9 of its width, root to tip), grasp frame, m."""
+    fw = gripper.finger_width
+    ys = np.linspace(-0.45 * fw, 0.45 * fw, rows) if rows > 1 else np.zeros(1)
+    L = gripper.finger_length
+    z_lo = gripper.tip_offset - 0.95 * L
+    zs = np.linspace(z_lo, gripper.tip_offset - 0.02 * L, levels) if levels > 1 else np.zeros(1)
+    return np.array([(y, z) for y in ys for z in zs])
+
+
+def finger_contacts(geom: SceneGeometry, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
+                    width: float | None = None, rows: int = 3, levels: int = 5, patch: float = 1e-3) -> FingerContacts:
+    """Close both fingers from opening ``width`` (default max) by ray casting (see module docstring)."""
+    position = np.asarray(position, float)
+    R = np.asarray(R, float)
+    N = len(position)
+    w = gripper.max_opening if width is None else float(width)
+    g = pad_grid(gripper, rows, levels)
+    G = len(g)
+    local = np.zeros((2, G, 3))
+    local[0, :, 0], local[1, :, 0] = -w / 2, w / 2
+    local[:, :, 1], local[:, :, 2] = g[:, 0], g[:, 1]
+    origins = position[:, None, None, :] + np.einsum("nij,sgj->nsgi", R, local)  # (N, 2, G, 3)
+    dirs = np.stack([R[:, :, 0], -R[:, :, 0]], axis=1)  # (N, 2, 3): left closes along +x, right along −x
+    dirs = np.broadcast_to(dirs[:, :, None, :], (N, 2, G, 3))
+    h = geom.cast(origins.reshape(-1, 3), dirs.reshape(-1, 3), w)
+    t = h.t.reshape(N, 2, G)
+    obj = h.obj.reshape(N, 2, G)
+    t = np.where(obj >= 0, t, np.inf)  # the table is not a grasp contact
+    tmin = t.min(axis=2)  # (N, 2)
+    near = t <= tmin[:, :, None] + patch
+    near &= np.isfinite(t)
+    # prefer the pad positions where both fingers touch (the patch the object is squeezed across)
+    common = near[:, 0] & near[:, 1]
+    use_common = common.any(axis=1)
+    near = np.where(use_common[:, None, None], common[:, None, :], near)
+    cnt = near.sum(axis=2)
+    P = h.point.reshape(N, 2, G, 3)
+    Nn = h.normal.reshape(N, 2, G, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pts = (P * near[..., None]).sum(axis=2) / cnt[..., None]
+        nrm = (Nn * near[..., None]).sum(axis=2)
+        nrm = nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+    idx = np.argmin(t, axis=2)
+    o = np.take_along_axis(obj, idx[:, :, None], axis=2)[:, :, 0]
+    has = np.isfinite(tmin)
+    o = np.where(has, o, -1).astype(np.int16)
+    both = has.all(axis=1)
+    two = both & (o[:, 0] != o[:, 1])
+    valid = both & ~two
+    width_c = np.where(both, np.maximum(w - tmin.sum(axis=1), 0.0), w)
+    pts[~has] = np.nan
+    nrm[~has] = np.nan
+    oi = np.where(has[:, 0], o[:, 0], o[:, 1]).astype(np.int16)
+    return FingerContacts(valid, width_c, pts, nrm, oi, two)

@@ -1,0 +1,363 @@
+"""Physics grasp trials in MuJoCo with a floating parallel-jaw hand.
+
+The model is the scene (``factory.scene.mjcf.scene_mjspec``: plane table, one free body per object with
+its convex parts) plus a hand built from the same :class:`GripperSpec` boxes the FCL check uses:
+
+* body ``gf_hand`` (free joint, gravity-compensated, mass ``gripper.mass``), whose frame **is** the grasp
+  frame (origin at the grasp centre, +z approach, +x closing); it carries the palm box;
+* bodies ``gf_finger_left`` / ``gf_finger_right`` on slide joints along ∓x, coupled 1:1 (VGN's gear
+  constraint), each driven by a position actuator whose force is limited to ``max_force / 2``;
+* a mocap body ``gf_target`` welded to the hand: the trial moves the target, the weld drags the hand,
+  so the hand has real velocities and friction can lift an object.
+
+Hand geoms collide with objects and the table but not with each other (contype 2 / conaffinity 1).
+
+One trial (:meth:`GraspSimulator.trial`): restore the saved scene exactly (``mj_resetData`` + saved
+qpos/qvel), put the open hand at the pre-grasp pose ``pregrasp`` m back along −z, move straight to the
+grasp (any hand contact → ``COLLIDES_ON_APPROACH``), close under the force limit, lift ``lift`` m in
+world +z, optionally shake, and classify (:class:`factory.payloads.GraspOutcome`):
+
+* ``NO_CONTACT`` — closed on nothing (or to under 10 % of the max opening, VGN's test);
+  ``OBJECT_EJECTED`` when, in addition, the target object was pushed more than 2 cm;
+* ``TWO_OBJECTS`` — more than one object rose with the hand;
+* ``DROPPED_ON_LIFT`` — no finger contact after lifting; ``SLIPPED`` — still touching but the object
+  rose less than ``hold · lift``; ``DROPPED_ON_SHAKE`` — lost during the shake;
+* ``SUCCESS`` — held, risen >= ``hold · lift`` (and through the shake).
+
+Trials are independent: every one starts from the same saved state with zeroed warm starts, so the same
+inputs give the same outcomes (MuJoCo is deterministic on one thread).
+
+Speed: objects out of reach of a trial (``PhysicsSpec.isolate``) are frozen for it (see
+:meth:`GraspSimulator._isolate`); object contacts use condim 4 (torsional, no rolling friction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from factory.payloads import GraspOutcome, SceneState
+from labelers.gripper import GripperSpec
+from labelers.spec import PhysicsSpec
+
+HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
+PARK = np.array([0.0, 0.0, 2.0])  #: where the hand waits between trials (far above the table), m
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as e:  # pragma: no cover
+        raise ImportError("physics trials need MuJoCo: pip install mujoco") from e
+    return mujoco
+
+
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    mujoco = _mujoco()
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
+    return q
+
+
+def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> None:
+    """Explicit mass and inertia of a solid box (the scene spec does not infer inertia from geoms)."""
+    a, b, c = 2 * np.asarray(half, float)
+    body.explicitinertial = True
+    body.mass = float(mass)
+    body.ipos = np.asarray(centre, float).tolist()
+    body.inertia = [mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12]
+
+
+def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
+    """Add the floating hand (see module docstring) to a ``mujoco.MjSpec``."""
+    mujoco = _mujoco()
+    boxes = {n: (h, c) for n, h, c in gripper.boxes(gripper.max_opening)}
+    target = spec.worldbody.add_body(name="gf_target", pos=PARK.tolist(), mocap=True)
+    del target
+    hand = spec.worldbody.add_body(name="gf_hand", pos=PARK.tolist())
+    hand.gravcomp = 1.0
+    h, c = boxes["palm"]
+    _box_inertial(hand, gripper.mass * 0.8, h, c)
+    hand.add_freejoint(name="gf_hand_joint")
+    hand.add_geom(name="gf_palm", type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(),
+                  mass=gripper.mass * 0.8, contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY,
+                  rgba=[0.2, 0.2, 0.2, 1], group=1)
+    half_open = gripper.max_opening / 2
+    for side, sgn in (("left", -1.0), ("right", 1.0)):
+        h, c = boxes[f"finger_{side}"]
+        f = hand.add_body(name=f"gf_finger_{side}", pos=[0, 0, 0])
+        f.gravcomp = 1.0
+        _box_inertial(f, gripper.mass * 0.1, h, c)
+        f.add_joint(name=f"gf_finger_{side}_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[-sgn, 0, 0],
+                    range=[0, half_open], damping=5.0, armature=0.01)
+        f.add_geom(name=f"gf_finger_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(),
+                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), 0.005, 0.0001], condim=4,
+                   solref=[0.008, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0], contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
+        a = spec.add_actuator(name=f"gf_finger_{side}_act", target=f"gf_finger_{side}_joint",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_position(kp=kp, kv=20.0)
+        a.ctrlrange = [0, half_open]
+        a.forcerange = [-gripper.max_force / 2, gripper.max_force / 2]
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gf_finger_left_joint", name2="gf_finger_right_joint",
+                      objtype=mujoco.mjtObj.mjOBJ_JOINT, data=[0, 1, 0, 0, 0] + [0] * 7)
+    spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="gf_target", name2="gf_hand",
+                      objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.01, 1.0],
+                      data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])  # anchor, relpose pos, quat, torquescale
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """Outcomes of N trials: outcome (N,) uint8 GraspOutcome; width (N,) float64 m, finger opening after
+    closing (max opening where the trial stopped before); held (N,) int16 object lifted (−1 none);
+    steps (N,) int32 physics steps taken."""
+
+    outcome: np.ndarray
+    width: np.ndarray
+    held: np.ndarray
+    steps: np.ndarray
+
+
+class GraspSimulator:
+    """MuJoCo model of one scene with a floating hand; runs independent grasp trials."""
+
+    def __init__(self, state: SceneState, gripper: GripperSpec, spec: PhysicsSpec | None = None,
+                 settle_time: float = 0.1) -> None:
+        mujoco = _mujoco()
+        from factory.scene.mjcf import compile_scene, scene_mjspec
+
+        self.mj = mujoco
+        self.gripper = gripper
+        self.spec = spec or PhysicsSpec()
+        p = self.spec
+        centre = 0.5 * (np.asarray(state.workspace_min, float) + np.asarray(state.workspace_max, float))
+        mspec = scene_mjspec(state.assets, state.T_world_obj, table_size=tuple(np.asarray(state.table_size, float)),
+                             table_center=(float(centre[0]), float(centre[1])), timestep=p.timestep,
+                             extra=lambda s: add_hand(s, gripper))
+        # impratio stays at 1: 10 (stiffer friction) made trials 3.5x slower for the same outcomes here
+        sm = compile_scene(mspec, len(state.assets))
+        self.sm, self.model, self.data = sm, sm.model, sm.data
+        m = self.model
+        name2id = mujoco.mj_name2id
+        self.hand_body = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_hand")
+        self.mocap_id = int(m.body_mocapid[name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_target")])
+        jh = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "gf_hand_joint")
+        self.hand_qadr, self.hand_vadr = int(m.jnt_qposadr[jh]), int(m.jnt_dofadr[jh])
+        self.finger_qadr = [int(m.jnt_qposadr[name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"gf_finger_{s}_joint")])
+                            for s in ("left", "right")]
+        self.act = [name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"gf_finger_{s}_act") for s in ("left", "right")]
+        hand_bodies = {self.hand_body} | {name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"gf_finger_{s}") for s in
+                                          ("left", "right")}
+        self.geom_hand = np.isin(m.geom_bodyid, list(hand_bodies))
+        self.geom_finger = np.zeros(m.ngeom, np.int8)  # 1 left, 2 right
+        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_left")] = 1
+        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_right")] = 2
+        self.geom_object = sm.geom_object
+        self.K = sm.num_objects
+        # settle the scene once (hand parked far away) and save the state every trial restores
+        mujoco.mj_resetData(m, self.data)
+        mujoco.mj_forward(m, self.data)
+        for _ in range(int(round(settle_time / p.timestep))):
+            mujoco.mj_step(m, self.data)
+        self.qpos0 = self.data.qpos.copy()
+        self.qvel0 = np.zeros_like(self.data.qvel)
+        self.qpos0[self.hand_qadr:self.hand_qadr + 3] = PARK
+        self.qpos0[self.hand_qadr + 3:self.hand_qadr + 7] = [1, 0, 0, 0]
+        for a in self.finger_qadr:
+            self.qpos0[a] = 0.0
+        self.obj_z0 = self._obj_pos(self.qpos0)[:, 2] if self.K else np.zeros(0)
+        # object boxes at the saved state (for isolating the objects a trial can reach)
+        mujoco.mj_resetData(m, self.data)
+        self.data.qpos[:] = self.qpos0
+        mujoco.mj_forward(m, self.data)
+        lo, hi = [], []
+        for k, a in enumerate(state.assets):
+            b = int(sm.body_ids[k])
+            v = np.asarray(a.vertices, float) @ self.data.xmat[b].reshape(3, 3).T + self.data.xpos[b]
+            lo.append(v.min(axis=0))
+            hi.append(v.max(axis=0))
+        self.obj_lo = np.asarray(lo).reshape(-1, 3)
+        self.obj_hi = np.asarray(hi).reshape(-1, 3)
+        obj_geom = self.geom_object >= 0
+        m.geom_condim[obj_geom] = np.minimum(m.geom_condim[obj_geom], 4)  # torsional friction, no rolling
+        self.obj_geoms = [np.flatnonzero(self.geom_object == k) for k in range(self.K)]
+        self.ct0, self.ca0 = m.geom_contype.copy(), m.geom_conaffinity.copy()
+        self.mass0, self.inertia0, self.gravcomp0 = m.body_mass.copy(), m.body_inertia.copy(), m.body_gravcomp.copy()
+        self._box_corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+
+    # ---------------------------------------------------------------------------------- helpers
+    def _obj_pos(self, qpos: np.ndarray) -> np.ndarray:
+        adr = self.sm.qpos_adr
+        return np.array([qpos[a:a + 3] for a in adr]).reshape(-1, 3)
+
+    def _contacts(self) -> tuple[bool, set[int], set[int]]:
+        """(hand touches anything, objects touched by the left finger, by the right finger)."""
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return False, set(), set()
+        g = d.contact.geom[:n]
+        hand = self.geom_hand[g]
+        any_hand = bool(hand.any())
+        left, right = set(), set()
+        if any_hand:
+            for a, b in g[hand.any(axis=1)]:
+                for f, o in ((a, b), (b, a)):
+                    side = self.geom_finger[f]
+                    k = int(self.geom_object[o])
+                    if side and k >= 0:
+                        (left if side == 1 else right).add(k)
+        return any_hand, left, right
+
+    def _set_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        self.data.mocap_pos[self.mocap_id] = pos
+        self.data.mocap_quat[self.mocap_id] = quat
+
+    def _width(self) -> float:
+        q = self.data.qpos
+        return float(self.gripper.max_opening - q[self.finger_qadr[0]] - q[self.finger_qadr[1]])
+
+    def _isolate(self, position: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """Freeze the objects out of reach of this trial; returns the (K,) bool mask of objects kept live.
+
+        Reach = the axis-aligned box around the hand's boxes at the pre-grasp pose, the grasp pose and the
+        lifted (and shaken) pose, grown by ``isolate``. A frozen object keeps colliding with the hand and the
+        live objects, stops colliding with the table and other frozen objects, floats (gravity compensated)
+        and is 10⁴ times heavier, so it stays put as an obstacle at a fraction of the cost.
+        """
+        m, p = self.model, self.spec
+        live = np.ones(self.K, bool)
+        m.geom_contype[:] = self.ct0
+        m.geom_conaffinity[:] = self.ca0
+        m.body_mass[:] = self.mass0
+        m.body_inertia[:] = self.inertia0
+        m.body_gravcomp[:] = self.gravcomp0
+        if p.isolate <= 0 or self.K == 0:
+            return live
+        pts = []
+        for _, h, c in self.gripper.boxes():
+            pts.append(c + self._box_corners * h)
+        local = np.concatenate(pts)  # grasp frame
+        world = local @ R.T + position
+        z = R[:, 2]
+        shake = 0.02 if p.shake else 0.0
+        path = np.concatenate([world - p.pregrasp * z, world, world + [0, 0, p.lift]])
+        lo = path.min(axis=0) - p.isolate - shake
+        hi = path.max(axis=0) + p.isolate + shake
+        live = np.all((self.obj_lo <= hi) & (self.obj_hi >= lo), axis=1)
+        for k in np.flatnonzero(~live):
+            g = self.obj_geoms[k]
+            m.geom_contype[g] = 8
+            m.geom_conaffinity[g] = 2
+            b = int(self.sm.body_ids[k])
+            m.body_mass[b] = self.mass0[b] * 1e4
+            m.body_inertia[b] = self.inertia0[b] * 1e4
+            m.body_gravcomp[b] = 1.0
+        for k in np.flatnonzero(live):
+            m.geom_conaffinity[self.obj_geoms[k]] = self.ca0[self.obj_geoms[k]] | 2 | 8
+        return live
+
+    # ---------------------------------------------------------------------------------- one trial
+    def trial(self, position: np.ndarray, R: np.ndarray, target: int = -1) -> tuple[int, float, int, int]:
+        """Run one trial; returns (GraspOutcome, width m, held object or −1, physics steps)."""
+        mj, m, d, p, g = self.mj, self.model, self.data, self.spec, self.gripper
+        position = np.asarray(position, float)
+        R = np.asarray(R, float)
+        quat = _quat_wxyz(R)
+        z = R[:, 2]
+        pre = position - p.pregrasp * z
+        self._isolate(position, R)
+        mj.mj_resetData(m, d)
+        d.qpos[:] = self.qpos0
+        d.qvel[:] = self.qvel0
+        d.qpos[self.hand_qadr:self.hand_qadr + 3] = pre
+        d.qpos[self.hand_qadr + 3:self.hand_qadr + 7] = quat
+        self._set_pose(pre, quat)
+        d.ctrl[self.act] = 0.0
+        mj.mj_forward(m, d)
+        steps = 0
+        wmax = g.max_opening
+        if self._contacts()[0]:
+            return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, steps
+        dt = p.timestep
+        # approach
+        n_app = max(1, int(round(p.approach_time / dt)))
+        for i in range(1, n_app + 1):
+            self._set_pose(pre + (i / n_app) * p.pregrasp * z, quat)
+            mj.mj_step(m, d)
+            steps += 1
+            if self._contacts()[0]:
+                return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, steps
+        # close
+        n_close = max(1, int(round(p.close_time / dt)))
+        n_ramp = max(1, int(0.6 * n_close))  # close at a finite speed (a slammed jaw squeezes objects out)
+        for i in range(1, n_close + 1):
+            d.ctrl[self.act] = 0.5 * wmax * min(1.0, i / n_ramp)
+            mj.mj_step(m, d)
+        steps += n_close
+        width = self._width()
+        _, left, right = self._contacts()
+        both = left & right
+        if width < 0.1 * wmax or not both:
+            moved = 0.0
+            if 0 <= target < self.K:
+                moved = float(np.linalg.norm(self._obj_pos(d.qpos)[target] - self._obj_pos(self.qpos0)[target]))
+            out = GraspOutcome.OBJECT_EJECTED if moved > 0.02 else GraspOutcome.NO_CONTACT
+            return int(out), width, -1, steps
+        held = target if target in both else min(both)
+        # lift
+        start = position.copy()
+        n_lift = max(1, int(round(p.lift_time / dt)))
+        for i in range(1, n_lift + 1):
+            self._set_pose(start + np.array([0, 0, p.lift * i / n_lift]), quat)
+            mj.mj_step(m, d)
+        n_hold = max(1, n_lift // 5)
+        for _ in range(n_hold):
+            mj.mj_step(m, d)
+        steps += n_lift + n_hold
+        out, held = self._judge(held, lifted_by=p.lift)
+        width = self._width()
+        if out != GraspOutcome.SUCCESS or not p.shake:
+            return int(out), width, held, steps
+        # shake: ±2 cm sideways at 5 Hz about the lifted pose
+        top = start + np.array([0, 0, p.lift])
+        n_sh = max(1, int(round(p.shake_time / dt)))
+        for i in range(1, n_sh + 1):
+            s = 0.02 * np.sin(2 * np.pi * 5.0 * i * dt)
+            self._set_pose(top + np.array([s, s, 0.0]), quat)
+            mj.mj_step(m, d)
+        steps += n_sh
+        out2, held2 = self._judge(held, lifted_by=p.lift)
+        if out2 != GraspOutcome.SUCCESS:
+            return int(GraspOutcome.DROPPED_ON_SHAKE), self._width(), -1, steps
+        return int(GraspOutcome.SUCCESS), self._width(), held2, steps
+
+    def _judge(self, held: int, lifted_by: float) -> tuple[GraspOutcome, int]:
+        _, left, right = self._contacts()
+        touching = left | right
+        rise = self._obj_pos(self.data.qpos)[:, 2] - self.obj_z0
+        need = self.spec.hold * lifted_by
+        up = {k for k in np.flatnonzero(rise >= need).tolist()}
+        if len(up & touching) > 1 or (held in up and len(up) > 1 and touching):
+            return GraspOutcome.TWO_OBJECTS, held
+        if held not in touching:
+            return GraspOutcome.DROPPED_ON_LIFT, -1
+        if rise[held] < need:
+            return GraspOutcome.SLIPPED, -1
+        if self._width() < 0.1 * self.gripper.max_opening:
+            return GraspOutcome.SLIPPED, -1
+        return GraspOutcome.SUCCESS, held
+
+    def run(self, position: np.ndarray, R: np.ndarray, target: np.ndarray | None = None) -> TrialResult:
+        """Trials for N grasps (position (N, 3), R (N, 3, 3), target (N,) object index or None)."""
+        N = len(position)
+        out = np.zeros(N, np.uint8)
+        width = np.zeros(N)
+        held = np.full(N, -1, np.int16)
+        steps = np.zeros(N, np.int32)
+        for i in range(N):
+            t = -1 if target is None else int(target[i])
+            out[i], width[i], held[i], steps[i] = self.trial(position[i], R[i], t)
+        return TrialResult(out, width, held, steps)

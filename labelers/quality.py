@@ -1,0 +1,123 @@
+"""Analytic grasp quality: force closure of two finger contacts under Coulomb friction cones.
+
+Two point contacts c1, c2 with outward surface normals n1, n2 are in force closure for friction μ
+(soft-finger contacts, which also resist torsion about the contact line — the model GraspNet's
+dex-net evaluator uses) exactly when the line between the contacts lies inside both friction cones
+of half-angle atan μ (Nguyen 1988):
+
+    θ1 = ∠(c2 − c1, −n1),  θ2 = ∠(c1 − c2, −n2),  in force closure  ⇔  max(tan θ1, tan θ2) <= μ.
+
+So the *minimal* friction coefficient of a grasp is ``μ* = max(tan θ1, tan θ2)`` (0 for a perfectly
+antipodal pair, ∞ when a normal points away from the other contact). Over a list of μ values (GraspNet:
+0.2, 0.4, …, 1.2) the stored label is the smallest listed μ ≥ μ*.
+
+Stored semantics (``GraspTable.min_mu``): lower is better; ``NEVER_MU = inf`` when the grasp holds for
+no μ in the list (or has no valid two-finger contact). GraspNet-1Billion stores −1 for that case and
+its scores lie in (0, 1.2]; a converter maps −1 ↔ inf. Both agree that a grasp is positive at threshold
+μ_t when ``min_mu <= μ_t``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from factory.payloads import NEVER_MU
+
+#: Slack when comparing μ* against a listed μ (μ* = 0.4000001 still passes at 0.4).
+MU_TOL = 1e-6
+
+
+def min_friction(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Minimal friction coefficient μ* for force closure of two contacts, batched.
+
+    points : (N, 2, 3) contact points; normals : (N, 2, 3) outward unit normals. Returns (N,) float64,
+    inf where a contact is missing (NaN), coincident, or a normal faces away from the other contact.
+    """
+    p = np.asarray(points, float)
+    n = np.asarray(normals, float)
+    line = p[:, 1] - p[:, 0]
+    L = np.linalg.norm(line, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = line / L[:, None]
+        c1 = np.sum(u * -n[:, 0], axis=1)
+        c2 = np.sum(-u * -n[:, 1], axis=1)
+        c = np.minimum(c1, c2)
+        c = np.clip(c, -1.0, 1.0)
+        mu = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
+    bad = ~np.isfinite(mu) | (c <= 1e-12) | ~(L > 1e-9)
+    return np.where(bad, np.inf, np.maximum(mu, 0.0))
+
+
+def min_mu_over_list(mu_star: np.ndarray, mu_list: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """(N,) float32: the smallest μ in ``mu_list`` with μ >= μ* (NEVER_MU = inf if none)."""
+    ml = np.sort(np.asarray(mu_list, float))
+    ms = np.asarray(mu_star, float)
+    i = np.searchsorted(ml, ms - MU_TOL, side="left")
+    out = np.full(len(ms), NEVER_MU)
+    ok = i < len(ml)
+    out[ok] = ml[i[ok]]
+    return out.astype(np.float32)
+
+
+def force_closure(points: np.ndarray, normals: np.ndarray, mu: float) -> np.ndarray:
+    """(N,) bool: in force closure at friction ``mu``."""
+    return min_friction(points, normals) <= mu + MU_TOL
+
+
+def min_mu_loop(points: np.ndarray, normals: np.ndarray, mu_list: tuple[float, ...]) -> np.ndarray:
+    """Reference: the straightforward per-grasp, per-μ Python loop (GraspNet's order: from the largest μ
+    down, stop at the first failure). Same semantics as ``min_mu_over_list(min_friction(...))``."""
+    out = np.full(len(points), NEVER_MU, np.float32)
+    for i in range(len(points)):
+        c1, c2 = points[i]
+        n1, n2 = normals[i]
+        if np.any(np.isnan(c1)) or np.any(np.isnan(c2)):
+            continue
+        d = c2 - c1
+        L = float(np.linalg.norm(d))
+        if L <= 1e-9:
+            continue
+        d = d / L
+        best = NEVER_MU
+        for m in sorted(mu_list, reverse=True):
+            half = np.arctan(m)
+            a1 = np.arccos(np.clip(np.dot(d, -n1), -1, 1))
+            a2 = np.arccos(np.clip(np.dot(-d, -n2), -1, 1))
+            if a1 <= half + 1e-6 and a2 <= half + 1e-6:
+                best = m
+            else:
+                break
+        out[i] = best
+    return out
+
+
+def wrench_closure_check(points: np.ndarray, normals: np.ndarray, mu: float, faces: int = 8,
+                         torque_scale: float = 10.0) -> bool:
+    """Independent check of one grasp by the wrench-space definition: hard-finger contacts with a ``faces``-sided
+    polyhedral cone each, plus a soft-finger torsion pair about each normal; force closure iff the origin is
+    strictly inside the convex hull of the primitive wrenches. Slow; used by tests to validate
+    :func:`min_friction`. points, normals : (2, 3)."""
+    from scipy.spatial import ConvexHull
+
+    centre = points.mean(axis=0)
+    W = []
+    for c, n in zip(points, normals):
+        inward = -n / np.linalg.norm(n)
+        a = np.cross(inward, [1.0, 0, 0])
+        if np.linalg.norm(a) < 1e-6:
+            a = np.cross(inward, [0, 1.0, 0])
+        a /= np.linalg.norm(a)
+        b = np.cross(inward, a)
+        r = (c - centre) * torque_scale
+        for k in range(faces):
+            phi = 2 * np.pi * k / faces
+            f = inward + mu * (np.cos(phi) * a + np.sin(phi) * b)
+            W.append(np.concatenate([f, np.cross(r, f)]))
+        for s in (1.0, -1.0):  # soft finger: torsion about the normal, bounded by the normal force
+            W.append(np.concatenate([inward, np.cross(r, inward) + s * 0.05 * inward]))
+    W = np.asarray(W)
+    try:
+        hull = ConvexHull(W)
+    except Exception:
+        return False
+    return bool(np.all(hull.equations[:, -1] < -1e-9))

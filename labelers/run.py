@@ -1,0 +1,206 @@
+"""``run_labels``: every labeler of a scene, configured by the spec's ``labels:`` section.
+
+Grasps, per candidate (see ``docs/LABELERS.md``):
+
+1. sample candidates (``labels.grasps.sampler``) on the true meshes or on the observed cloud;
+2. FCL: the open hand swept along the approach vs objects and table → ``collision`` (decides the
+   candidate negative, no trial);
+3. ray-cast finger contacts → ``contacts``, contact-derived ``width``, ``object_index``;
+   force closure over the μ list → ``min_mu`` (inf = never);
+4. a MuJoCo trial for every collision-free candidate (``physics``; ``max_trials`` > 0 caps how many, in
+   candidate order) → ``physics`` outcome, measured width;
+5. ``success`` = collision-free and (physics SUCCESS where a trial ran, else min_mu <= success_mu);
+   with ``keep: widest_run`` one row per sampled point is kept (VGN's rule).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from factory.payloads import (NEVER_MU, GraspOutcome, GraspTable, LabelSet, PointLabels, SceneRecord, SuctionTable)
+from factory.registry import Registry
+from labelers.collision import SceneCollider, check_collision, finger_contacts
+from labelers.grasp import matrix_to_quat
+from labelers.gripper import GripperSpec
+from labelers.quality import min_friction, min_mu_over_list
+from labelers.samplers import SAMPLERS, Candidates, widest_run_middle
+from labelers.scene import SceneGeometry
+from labelers.spec import GraspLabelsSpec, LabelsSpec, SamplerSpec, SuctionLabelsSpec
+from labelers.suction import suction_scores
+
+#: Labelers by name; each is ``fn(ctx: LabelContext, rng) -> table``.
+LABELERS: Registry[Callable[..., object]] = Registry("labeler")
+
+#: Cloud points lower than this above the table are not grasp reference points (VGN crops at 5 mm).
+CLOUD_MIN_Z = 0.005
+
+
+@dataclass
+class LabelContext:
+    """What the labelers of one scene share: the record, the gripper, the spec, and cached geometry."""
+
+    labels: LabelsSpec
+    gripper: GripperSpec
+    record: SceneRecord
+    geom: SceneGeometry
+    _collider: SceneCollider | None = None
+    grasps: GraspTable | None = None
+
+    @property
+    def collider(self) -> SceneCollider:
+        if self._collider is None:
+            self._collider = SceneCollider(self.geom)
+        return self._collider
+
+
+def source_points(ctx: LabelContext, on: str, n: int, rng: np.random.Generator,
+                  objects_only: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference points (n, 3), outward normals, object index — from the meshes or the fused cloud."""
+    if on == "mesh":
+        return ctx.geom.sample_surface(n, rng, objects_only=objects_only)
+    c = ctx.record.cloud
+    P = np.asarray(c.points, float)
+    N = np.asarray(c.normals, float)
+    O = np.asarray(c.object_index, np.int16)
+    keep = np.flatnonzero(P[:, 2] > CLOUD_MIN_Z) if objects_only else np.arange(len(P))
+    if len(keep) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int16)
+    pick = keep[rng.integers(0, len(keep), size=n)] if len(keep) > n else keep
+    return P[pick], N[pick], O[pick]
+
+
+def sample_candidates(ctx: LabelContext, s: SamplerSpec, rng: np.random.Generator) -> Candidates:
+    g = ctx.gripper
+    fn = SAMPLERS.get(s.type)
+    if s.type == "surface_normal":
+        pts, nrm, obj = source_points(ctx, s.on, max(4 * s.points, 256), rng)
+        return fn(pts, nrm, rng, n_points=s.points, yaws=s.yaws, depth=s.depth, tip_offset=g.tip_offset,
+                  object_index=obj)
+    if s.type == "antipodal":
+        pts, nrm, obj = source_points(ctx, s.on, max(8 * s.pairs, 512), rng)
+        cast = ctx.geom.cast if s.on == "mesh" else None
+        return fn(pts, nrm, rng, cast=cast, n_pairs=s.pairs, mu=s.mu, rolls=s.rolls, depth=s.depth,
+                  tip_offset=g.tip_offset, max_width=g.max_opening, object_index=obj)
+    pts, nrm, obj = source_points(ctx, s.on, s.points, rng)
+    return fn(pts, nrm, rng, n_points=len(pts), views=s.views, angles=s.angles, depths=s.depths,
+              tip_offset=g.tip_offset, object_index=obj, point_index=np.arange(len(pts)))
+
+
+def evaluate_candidates(ctx: LabelContext, spec: GraspLabelsSpec, c: Candidates) -> GraspTable:
+    """Collision, contacts, force closure and physics for a batch of candidates (no row selection)."""
+    g = ctx.gripper
+    N = len(c)
+    if spec.collision is not None:
+        col = check_collision(ctx.collider, g, c.position, c.R, approach=spec.collision.approach)
+    else:
+        col = np.zeros(N, bool)
+    free = np.flatnonzero(~col)
+    width = np.full(N, g.max_opening)
+    contacts = np.full((N, 2, 3), np.nan)
+    obj = c.object_index.astype(np.int16).copy()
+    valid = np.zeros(N, bool)
+    mu_star = np.full(N, np.inf)
+    if len(free):
+        fc = finger_contacts(ctx.geom, g, c.position[free], c.R[free])
+        width[free] = fc.width
+        contacts[free] = fc.points
+        has = fc.object_index >= 0
+        obj[free[has]] = fc.object_index[has]
+        valid[free] = fc.valid
+        mu_star[free] = np.where(fc.valid, min_friction(fc.points, fc.normals), np.inf)
+    if spec.force_closure is not None:
+        min_mu = min_mu_over_list(mu_star, spec.force_closure.mu)
+        fc_ok = min_mu <= spec.force_closure.success_mu + 1e-6
+    else:
+        min_mu = np.full(N, NEVER_MU, np.float32)
+        fc_ok = valid
+    outcome = np.zeros(N, np.uint8)
+    ran = np.zeros(N, bool)
+    if spec.physics is not None and len(free):
+        from labelers.physics import GraspSimulator
+
+        sim = GraspSimulator(ctx.record.scene, g, spec.physics)
+        run = free if spec.physics.max_trials <= 0 else free[: spec.physics.max_trials]
+        res = sim.run(c.position[run], c.R[run], obj[run])
+        outcome[run] = res.outcome
+        ran[run] = True
+        closed = (res.outcome != GraspOutcome.COLLIDES_ON_APPROACH) & (res.outcome != GraspOutcome.NO_CONTACT)
+        width[run[closed]] = res.width[closed]
+    success = ~col & np.where(ran, outcome == GraspOutcome.SUCCESS, fc_ok)
+    return GraspTable(position=c.position, quat_xyzw=matrix_to_quat(c.R), width=width, object_index=obj,
+                      collision=col, min_mu=min_mu, physics=outcome, sampler=np.full(N, c.sampler, np.uint8),
+                      contacts=contacts, success=success)
+
+
+def keep_widest_run(table: GraspTable, c: Candidates) -> GraspTable:
+    """VGN's rule: per sampled point, the middle of the widest run of successful yaws (else the last yaw)."""
+    rows = []
+    pi = c.point_index
+    starts = np.flatnonzero(np.r_[True, pi[1:] != pi[:-1]])
+    ends = np.r_[starts[1:], len(pi)]
+    for a, b in zip(starts, ends):
+        j = widest_run_middle(table.success[a:b])
+        rows.append(a + j if j >= 0 else b - 1)
+    return table.take(np.asarray(rows, np.int64))
+
+
+@LABELERS.register("grasps")
+def label_grasps(ctx: LabelContext, rng: np.random.Generator) -> GraspTable:
+    spec = ctx.labels.grasps
+    if spec is None:
+        return GraspTable.empty()
+    c = sample_candidates(ctx, spec.sampler, rng)
+    if len(c) == 0:
+        return GraspTable.empty()
+    t = evaluate_candidates(ctx, spec, c)
+    if spec.sampler.type == "surface_normal" and spec.sampler.keep == "widest_run":
+        t = keep_widest_run(t, c)
+    return t
+
+
+@LABELERS.register("suction")
+def label_suction(ctx: LabelContext, rng: np.random.Generator) -> SuctionTable:
+    spec: SuctionLabelsSpec | None = ctx.labels.suction
+    if spec is None:
+        return SuctionTable.empty()
+    p, n, o = source_points(ctx, spec.on, spec.points, rng, objects_only=(spec.on == "mesh"))
+    if len(p) == 0:
+        return SuctionTable.empty()
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    s = suction_scores(ctx.geom, p, n, o, spec.cup)
+    return SuctionTable(point=p, normal=n, object_index=o, seal=s.seal, wrench=s.wrench, flatness=s.flatness,
+                        collision=s.collision, score=s.score)
+
+
+@LABELERS.register("graspness")
+def label_points(ctx: LabelContext, rng: np.random.Generator) -> PointLabels:
+    from labelers.graspness import point_labels
+
+    spec = ctx.labels.graspness
+    if spec is None:
+        return PointLabels.empty()
+    approach = ctx.labels.grasps.collision.approach if (ctx.labels.grasps and ctx.labels.grasps.collision) else 0.05
+    return point_labels(ctx.geom, ctx.collider, ctx.gripper, ctx.record.cloud,
+                        ctx.grasps if ctx.grasps is not None else GraspTable.empty(), spec, rng, approach)
+
+
+def run_labels(labels: LabelsSpec, gripper: GripperSpec | None, record: SceneRecord,
+               rng: np.random.Generator) -> LabelSet:
+    """Label one scene (``gripper`` None = the ``franka`` preset). ``rng`` is the scene's label stream; each labeler gets its own child generator
+    (``rng.spawn``), so enabling one labeler never changes another's draws. Deterministic for a given rng."""
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"run_labels needs a numpy.random.Generator, got {type(rng).__name__}")
+    if gripper is None:  # a spec with labels but no gripper: the Franka hand, VGN's gripper
+        from labelers.gripper import preset
+
+        gripper = preset("franka")
+    r_grasp, r_suction, r_points = rng.spawn(3)
+    ctx = LabelContext(labels, gripper, record, SceneGeometry(record.scene))
+    grasps = label_grasps(ctx, r_grasp)
+    ctx.grasps = grasps
+    suction = label_suction(ctx, r_suction)
+    points = label_points(ctx, r_points) if labels.graspness is not None else PointLabels.empty()
+    return LabelSet(grasps=grasps, suction=suction, point_labels=points)

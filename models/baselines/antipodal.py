@@ -1,0 +1,126 @@
+"""``antipodal``: a GPD-like analytic baseline on the observed cloud.
+
+1. seed points are drawn from the cloud (``num_seeds``); the closing direction is the inward normal −n;
+2. the partner contact is the nearest cloud point along that ray (within ``pair_radius`` of the line,
+   ``min_width`` < distance < ``max_opening``) whose normal faces back (n₂·(−n₁) < 0);
+3. the pair is scored by two-finger force closure with friction ``mu`` (:func:`.geometry.antipodal_quality`);
+4. ``num_approaches`` approach directions perpendicular to the closing line are tried, those from above
+   first; the first whose gripper boxes (opened by ``clearance`` per side) hold no cloud point gives the grasp;
+5. grasps are sorted by score = quality·(0.5 + 0.5·(−a_z)) (a mild preference for top-down approaches),
+   thinned by a ``nms_radius`` on the centres, and the best ``max_grasps`` are returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from labelers.grasp import matrix_to_quat
+from models.base import GraspPredictions, InputKind, Observation, Predictions
+from models.contact_graspnet.config_util import ConfigMixin, resolve_config
+
+from .common import AnalyticBaseline
+from .geometry import antipodal_quality, collides_with_cloud, estimate_normals
+
+
+@dataclass(frozen=True)
+class AntipodalConfig(ConfigMixin):
+    preset: str = "lite"
+    num_points: int = 4096  #: cloud points used (random subset)
+    num_seeds: int = 300
+    max_opening: float = 0.08
+    min_width: float = 0.004
+    pair_radius: float = 0.004  #: m, distance of the partner point from the closing line
+    mu: float = 0.5
+    num_approaches: int = 8
+    clearance: float = 0.002  #: m, margin of the collision boxes
+    nms_radius: float = 0.01
+    max_grasps: int = 100
+    seed: int = 0
+
+
+ANTIPODAL_PRESETS = {"lite": AntipodalConfig(), "full": AntipodalConfig(preset="full", num_points=20000, num_seeds=1000,
+                                                                       num_approaches=12, max_grasps=200)}
+
+
+def _perpendicular_basis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    ref = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(x, ref)
+    u /= np.linalg.norm(u)
+    return u, np.cross(x, u)
+
+
+class AntipodalBaseline(AnalyticBaseline):
+    name = "antipodal"
+    input_kind = InputKind.CLOUD
+
+    def predict(self, obs: Observation) -> Predictions:
+        c = self.config
+        if obs.cloud is None or len(obs.cloud) == 0:
+            raise ValueError("antipodal: the observation has no point cloud (Observation.cloud)")
+        rng = np.random.default_rng(c.seed)
+        P = np.asarray(obs.cloud.points, np.float64)
+        Nrm = np.asarray(obs.cloud.normals, np.float64)
+        if len(P) > c.num_points:
+            keep = rng.choice(len(P), c.num_points, replace=False)
+            P, Nrm = P[keep], Nrm[keep]
+        bad = np.linalg.norm(Nrm, axis=1) < 0.5
+        if bad.any():
+            cam = None if obs.T_world_cam is None else obs.T_world_cam[:3, 3]
+            Nrm = np.where(bad[:, None], estimate_normals(P, towards=cam), Nrm)
+        Nrm = Nrm / np.linalg.norm(Nrm, axis=1, keepdims=True)
+        tree = cKDTree(P)
+        seeds = rng.choice(len(P), size=min(c.num_seeds, len(P)), replace=False)
+        out_p, out_R, out_w, out_s = [], [], [], []
+        for i in seeds:
+            x = -Nrm[i]
+            d = P - P[i]
+            t = d @ x
+            perp = np.linalg.norm(d - t[:, None] * x, axis=1)
+            ok = (t > c.min_width) & (t < c.max_opening) & (perp < c.pair_radius) & (Nrm @ x > 0)
+            if not ok.any():
+                continue
+            j = np.flatnonzero(ok)[np.argmin(t[ok])]
+            _, q = antipodal_quality(P[i], Nrm[i], P[j], Nrm[j], c.mu)
+            if q <= 0:
+                continue
+            centre = 0.5 * (P[i] + P[j])
+            closing = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
+            width = float(np.linalg.norm(P[j] - P[i]))
+            u, v = _perpendicular_basis(closing)
+            ang = np.linspace(0, 2 * np.pi, c.num_approaches, endpoint=False)
+            apps = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
+            apps = apps[np.argsort(apps[:, 2])]  # most downward (from above) first
+            near = P[tree.query_ball_point(centre, 0.2)]
+            for a in apps:
+                if a[2] > 0.2:  # never from below the table
+                    break
+                R = np.stack([closing, np.cross(a, closing), a], axis=1)
+                local = (near - centre) @ R
+                if not collides_with_cloud(local, width + 2 * c.clearance):
+                    out_p.append(centre)
+                    out_R.append(R)
+                    out_w.append(width)
+                    out_s.append(q * (0.5 + 0.5 * float(-a[2])))
+                    break
+        if not out_p:
+            return Predictions()
+        pos, Rs, w, s = np.array(out_p), np.array(out_R), np.array(out_w), np.array(out_s)
+        order = np.argsort(-s, kind="stable")
+        chosen: list[int] = []
+        for k in order:
+            if len(chosen) >= c.max_grasps:
+                break
+            if chosen and np.min(np.linalg.norm(pos[chosen] - pos[k], axis=1)) < c.nms_radius:
+                continue
+            chosen.append(int(k))
+        ch = np.array(chosen)
+        return Predictions(grasps=GraspPredictions(position=pos[ch], quat_xyzw=matrix_to_quat(Rs[ch]), width=w[ch],
+                                                   score=s[ch]))
+
+
+def build_antipodal(config: str | dict[str, Any] | AntipodalConfig = "lite") -> AntipodalBaseline:
+    return AntipodalBaseline(resolve_config(AntipodalConfig, ANTIPODAL_PRESETS, config))

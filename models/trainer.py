@@ -1,0 +1,459 @@
+"""One trainer for every registered model: optimiser + LR schedule from config, gradient clipping,
+checkpoints with provenance, exact resume, a progress bar and a per-run metrics table.
+
+Run directory layout::
+
+    RUN_DIR/run.json                     model name + config, train config, data, spec hash, versions
+    RUN_DIR/checkpoints/step-000500.pt   torch.save of plain tensors / dicts (loaded with weights_only=True)
+    RUN_DIR/checkpoints/last.pt          the latest checkpoint (written atomically: tmp + rename)
+    RUN_DIR/metrics/steps-000000.csv     one CSV per training session of this run (never a shared file)
+
+Determinism: the batch order of epoch e is a permutation drawn from (seed, e); sample i of epoch e
+is made with ``models.data.sample_rng(seed, e, i)``; torch's generator is reseeded from (seed, step)
+before every step (dropout). A run resumed from a checkpoint therefore continues exactly as an
+uninterrupted run would (on the same device and thread count).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import os
+import platform
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from models.data import SceneDataset, collate, to_device
+from models.registry import ModelConfig, build_model, config_json, resolve_config
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT = "graspfactory-checkpoint/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used here (another architecture, another dataset, unreadable)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig(ModelConfig):
+    """Optimisation settings. ``stages`` (Trans-CNN) is ``"name:fraction,..."`` or ``"name:steps,..."``."""
+
+    steps: int = 1000
+    batch_size: int = 8
+    optimizer: str = "adam"  #: adam | adamw | sgd
+    lr: float = 1e-3
+    momentum: float = 0.9  #: sgd only
+    weight_decay: float = 0.0
+    schedule: str = "constant"  #: constant | cosine | step
+    warmup_steps: int = 0
+    step_size: int = 1000  #: step schedule: multiply by ``gamma`` every ``step_size`` steps
+    gamma: float = 0.1
+    min_lr_ratio: float = 0.0  #: cosine floor as a fraction of lr
+    grad_clip: float = 1.0  #: max global gradient norm; 0 disables
+    seed: int = 0
+    log_every: int = 1  #: metrics row every n steps
+    checkpoint_every: int = 500
+    device: str = "auto"  #: auto (CUDA when present) | cpu | cuda | cuda:N
+    stages: str = ""  #: e.g. "cnn:0.25,transformer:0.25,end_to_end:0.5" for models with set_stage()
+
+
+#: Per-model training defaults (presets "full" = the paper's recipe, "lite" = quick CPU runs).
+TRAIN_PRESETS: dict[str, dict[str, TrainConfig]] = {
+    "vgn": {"full": TrainConfig(lr=3e-4, batch_size=32, steps=60000),
+            "lite": TrainConfig(lr=1e-3, batch_size=4, steps=2000)},
+    "grconvnet": {"full": TrainConfig(lr=1e-3, batch_size=8, steps=50000),
+                  "lite": TrainConfig(lr=1e-3, batch_size=8, steps=2000)},
+    "transcnn": {"full": TrainConfig(optimizer="sgd", lr=1e-3, momentum=0.9, batch_size=16, steps=40000,
+                                     schedule="step", step_size=20000, gamma=0.1,
+                                     stages="cnn:0.25,transformer:0.25,end_to_end:0.5"),
+                 "lite": TrainConfig(lr=1e-3, batch_size=8, steps=2000,
+                                     stages="cnn:0.25,transformer:0.25,end_to_end:0.5")},
+}
+
+
+def train_config_for(model_name: str, preset: str = "lite", overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """The training defaults of ``model_name`` for ``preset`` (generic defaults for unknown models) + overrides."""
+    base = TRAIN_PRESETS.get(model_name, {}).get(preset, TrainConfig())
+    return resolve_config(TrainConfig, {"preset": "x", **(overrides or {})}, {"x": base})
+
+
+def parse_stages(spec: str, total_steps: int) -> list[tuple[str, int]]:
+    """``"a:0.25,b:0.75"`` (fractions) or ``"a:100,b:300"`` (steps) → [(name, end_step), ...]."""
+    if not spec:
+        return []
+    parts = []
+    for item in spec.split(","):
+        name, _, amount = item.strip().partition(":")
+        if not name or not amount:
+            raise ValueError(f"bad stages entry {item!r}: expected name:fraction or name:steps, e.g. 'cnn:0.25'")
+        parts.append((name.strip(), float(amount)))
+    fractional = all(a <= 1.0 for _, a in parts)
+    out, end = [], 0
+    for i, (name, amount) in enumerate(parts):
+        n = int(round(amount * total_steps)) if fractional else int(amount)
+        end = total_steps if (i == len(parts) - 1 and fractional) else end + n
+        out.append((name, end))
+    return out
+
+
+def stage_at(stages: list[tuple[str, int]], step: int) -> str | None:
+    for name, end in stages:
+        if step < end:
+            return name
+    return stages[-1][0] if stages else None
+
+
+def lr_at(cfg: TrainConfig, step: int) -> float:
+    """Learning rate of step ``step`` (0-based)."""
+    lr = cfg.lr
+    if cfg.warmup_steps > 0 and step < cfg.warmup_steps:
+        return lr * (step + 1) / cfg.warmup_steps
+    if cfg.schedule == "constant":
+        return lr
+    if cfg.schedule == "step":
+        return lr * cfg.gamma ** (step // max(cfg.step_size, 1))
+    if cfg.schedule == "cosine":
+        t = min(max(step - cfg.warmup_steps, 0) / max(cfg.steps - cfg.warmup_steps, 1), 1.0)
+        lo = cfg.min_lr_ratio * lr
+        return lo + 0.5 * (lr - lo) * (1 + math.cos(math.pi * t))
+    raise ValueError(f"unknown schedule {cfg.schedule!r}; known: constant, cosine, step")
+
+
+def make_optimizer(params: list[torch.nn.Parameter], cfg: TrainConfig) -> torch.optim.Optimizer:
+    if cfg.optimizer == "adam":
+        return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.optimizer == "adamw":
+        return torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.optimizer == "sgd":
+        return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    raise ValueError(f"unknown optimizer {cfg.optimizer!r}; known: adam, adamw, sgd")
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(name)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {name!r} requested but CUDA is not available; use device=cpu or auto")
+    return dev
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version(), "torch": str(torch.__version__), "numpy": str(np.__version__)}
+    try:
+        from importlib.metadata import version
+
+        out["graspfactory"] = version("graspfactory")
+    except Exception:  # not installed as a distribution
+        out["graspfactory"] = "unknown"
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                             text=True, timeout=5)
+        out["git_revision"] = rev.stdout.strip() if rev.returncode == 0 else ""
+    except (OSError, subprocess.SubprocessError):
+        out["git_revision"] = ""
+    return out
+
+
+# ============================================================================================ checkpoints
+
+
+def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
+    """torch.save of plain data, atomically (tmp + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """A checkpoint dict (``torch.load(weights_only=True)``). ``path`` may be a run directory."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "checkpoints" / "last.pt"
+    if not p.is_file():
+        raise CheckpointError(f"no checkpoint at {p}")
+    try:
+        ck = torch.load(p, map_location=map_location, weights_only=True)
+    except Exception as e:
+        raise CheckpointError(f"cannot read checkpoint {p}: {e}") from e
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{p} is not a graspfactory checkpoint (expected format {CHECKPOINT_FORMAT!r})")
+    ck["model_config"] = json.loads(ck["model_config"])
+    ck["train_config"] = json.loads(ck["train_config"])
+    return ck
+
+
+def check_architecture(model: Any, ck: dict[str, Any], where: str = "checkpoint") -> None:
+    """Raise :class:`CheckpointError` unless ``ck`` holds weights of ``model``'s architecture and config."""
+    if ck["model_name"] != model.name:
+        raise CheckpointError(f"{where} holds a {ck['model_name']!r} model, not {model.name!r}; "
+                              "load it with its own architecture or train into another directory")
+    want = json.loads(config_json(model.config))
+    if ck["model_config"] != want:
+        diff = sorted(k for k in set(want) | set(ck["model_config"]) if want.get(k) != ck["model_config"].get(k))
+        raise CheckpointError(f"{where} holds a {model.name!r} model with another config (differs in {diff}); "
+                              "use the same config or another run directory")
+
+
+def load_weights(model: Any, ck: dict[str, Any]) -> None:
+    """Checked load of a checkpoint's weights (and training stage) into ``model``."""
+    check_architecture(model, ck)
+    model.load_state_dict(ck["state_dict"])
+    if ck.get("stage") and hasattr(model, "set_stage"):
+        model.set_stage(ck["stage"])
+
+
+def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[Any, dict[str, Any]]:
+    """Rebuild the model of a checkpoint (or run directory) and load its weights. Returns (model, checkpoint)."""
+    ck = load_checkpoint(path, map_location=device)
+    model = build_model(ck["model_name"], ck["model_config"])
+    load_weights(model, ck)
+    model.to(device).eval()
+    return model, ck
+
+
+# ============================================================================================ trainer
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    start_step: int
+    step: int
+    last_metrics: dict[str, float]
+    checkpoint: Path | None
+
+
+def dataset_hash(dataset: Any) -> str:
+    """Spec hash of the training data plus the selected indices (so subsets are told apart)."""
+    h = getattr(dataset, "spec_hash", "") or ""
+    idx = getattr(dataset, "indices", None)
+    if idx is None:
+        return h
+    digest = hashlib.sha256(np.asarray(idx, np.int64).tobytes()).hexdigest()[:12]
+    return f"{h}:{len(idx)}:{digest}"
+
+
+class Trainer:
+    """Train ``model`` on ``dataset`` (a :class:`~models.data.SceneDataset`) into ``run_dir``.
+
+    With ``resume`` (default) an existing ``run_dir/checkpoints/last.pt`` is continued; it must hold the
+    same architecture/config and the same data, else :class:`CheckpointError`.
+    """
+
+    def __init__(self, model: Any, dataset: SceneDataset, config: TrainConfig, run_dir: str | Path, *,
+                 resume: bool = True, data_source: str = "") -> None:
+        self.model = model
+        self.dataset = dataset
+        self.config = config
+        self.run_dir = Path(run_dir)
+        self.data_source = data_source
+        self.device = resolve_device(config.device)
+        self.model.to(self.device)
+        self.stages = parse_stages(config.stages, config.steps)
+        if self.stages and not hasattr(model, "set_stage"):
+            raise ValueError(f"train config sets stages but model {model.name!r} has no training stages")
+        self.optimizer = make_optimizer([p for p in model.parameters()], config)
+        self.step = 0
+        self.data_hash = dataset_hash(dataset)
+        last = self.run_dir / "checkpoints" / "last.pt"
+        if resume and last.is_file():
+            self._resume(last)
+
+    # ------------------------------------------------------------------ state
+    def _resume(self, path: Path) -> None:
+        ck = load_checkpoint(path, map_location=self.device)
+        check_architecture(self.model, ck, where=f"run directory {self.run_dir}")
+        if ck.get("dataset_hash", "") != self.data_hash:
+            raise CheckpointError(f"run directory {self.run_dir} was trained on other data (dataset hash "
+                                  f"{ck.get('dataset_hash')!r}, now {self.data_hash!r}); use another --out")
+        load_weights(self.model, ck)
+        self.optimizer.load_state_dict(ck["optimizer"])
+        self.step = int(ck["step"])
+        log.info("resuming %s from step %d", self.run_dir, self.step)
+
+    def checkpoint_payload(self) -> dict[str, Any]:
+        return {"format": CHECKPOINT_FORMAT, "model_name": self.model.name,
+                "model_config": config_json(self.model.config),
+                "train_config": config_json(self.config), "dataset_hash": self.data_hash,
+                "dataset_spec_hash": getattr(self.dataset, "spec_hash", ""), "data_source": self.data_source,
+                "seed": self.config.seed, "versions": versions(), "step": self.step,
+                "stage": getattr(self.model, "stage", ""),
+                "state_dict": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
+                "optimizer": _to_cpu(self.optimizer.state_dict())}
+
+    def save(self) -> Path:
+        payload = self.checkpoint_payload()
+        ckdir = self.run_dir / "checkpoints"
+        path = ckdir / f"step-{self.step:06d}.pt"
+        save_checkpoint(path, payload)
+        save_checkpoint(ckdir / "last.pt", payload)
+        return path
+
+    def write_run_json(self) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        info = {"model_name": self.model.name, "model_config": self.model.config.to_dict(),
+                "train_config": self.config.to_dict(), "data_source": self.data_source,
+                "dataset_hash": self.data_hash, "dataset_spec_hash": getattr(self.dataset, "spec_hash", ""),
+                "num_scenes": len(self.dataset), "versions": versions(), "device": str(self.device)}
+        tmp = self.run_dir / f".run.json.tmp-{os.getpid()}"
+        tmp.write_text(json.dumps(info, indent=2, sort_keys=True, default=str))
+        os.replace(tmp, self.run_dir / "run.json")
+
+    # ------------------------------------------------------------------ batches
+    def batch_indices(self, step: int) -> tuple[int, np.ndarray]:
+        """(epoch, dataset positions) of the batch of ``step``; epochs are seeded permutations."""
+        n, B = len(self.dataset), self.config.batch_size
+        per_epoch = max(n // B, 1) if n >= B else 1
+        epoch, k = divmod(step, per_epoch)
+        perm = np.random.default_rng(np.random.SeedSequence(entropy=self.config.seed, spawn_key=(epoch, 7))).permutation(n)
+        if n >= B:
+            return epoch, perm[k * B:(k + 1) * B]
+        return epoch, np.resize(perm, B)  # fewer scenes than a batch: repeat them
+
+    def make_batch(self, step: int) -> dict[str, Any]:
+        epoch, idx = self.batch_indices(step)
+        return to_device(collate([self.dataset.sample(int(i), epoch) for i in idx]), self.device)
+
+    # ------------------------------------------------------------------ loop
+    def fit(self, steps: int | None = None, *, progress: bool = True) -> TrainResult:
+        """Train until ``steps`` total steps (default ``config.steps``); checkpoints every
+        ``checkpoint_every`` steps and at the end."""
+        from tqdm.auto import tqdm
+
+        total = self.config.steps if steps is None else int(steps)
+        start = self.step
+        self.write_run_json()
+        metrics_dir = self.run_dir / "metrics"
+        metrics_dir.mkdir(parents=True, exist_ok=True)
+        metrics_path = metrics_dir / f"steps-{start:06d}.csv"
+        last_metrics: dict[str, float] = {}
+        ckpt: Path | None = None
+        self.model.train()
+        writer = None
+        with open(metrics_path, "w", newline="") as fh, \
+                tqdm(total=total, initial=start, disable=not progress, desc=f"train {self.model.name}",
+                     unit="step", dynamic_ncols=True) as bar:
+            while self.step < total:
+                stage = stage_at(self.stages, self.step)
+                if stage is not None and getattr(self.model, "stage", None) != stage:
+                    self.model.set_stage(stage)
+                    self.model.train()
+                lr = lr_at(self.config, self.step)
+                for g in self.optimizer.param_groups:
+                    g["lr"] = lr
+                torch.manual_seed(int(np.random.SeedSequence(entropy=self.config.seed,
+                                                             spawn_key=(self.step, 11)).generate_state(1)[0]))
+                t0 = time.perf_counter()
+                batch = self.make_batch(self.step)
+                t1 = time.perf_counter()
+                outputs = self.model(batch)
+                loss, metrics = self.model.loss(outputs, batch)
+                if not torch.isfinite(loss):
+                    raise FloatingPointError(f"non-finite loss {float(loss)} at step {self.step}; "
+                                             "lower the learning rate (--set lr=...) or enable grad_clip")
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                gnorm = float("nan")
+                params = [p for p in self.model.parameters() if p.grad is not None]
+                if self.config.grad_clip > 0 and params:
+                    gnorm = float(torch.nn.utils.clip_grad_norm_(params, self.config.grad_clip))
+                self.optimizer.step()
+                self.step += 1
+                t2 = time.perf_counter()
+                last_metrics = {k: float(v) for k, v in metrics.items()}
+                if self.step % max(self.config.log_every, 1) == 0 or self.step == total:
+                    row = {"step": self.step, "lr": lr, "grad_norm": gnorm, "stage": stage or "",
+                           "data_s": t1 - t0, "step_s": t2 - t1, **last_metrics}
+                    if writer is None:
+                        writer = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
+                        writer.writeheader()
+                    writer.writerow(row)
+                    fh.flush()
+                bar.update(1)
+                bar.set_postfix(loss=f"{last_metrics.get('loss', float(loss.detach())):.4g}", refresh=False)
+                if self.config.checkpoint_every > 0 and self.step % self.config.checkpoint_every == 0 \
+                        and self.step < total:
+                    ckpt = self.save()
+        if self.step > start or not (self.run_dir / "checkpoints" / "last.pt").exists():
+            ckpt = self.save()
+        if writer is None:
+            metrics_path.unlink(missing_ok=True)
+        return TrainResult(self.run_dir, start, self.step, last_metrics, ckpt)
+
+
+def read_metrics(run_dir: str | Path):
+    """All metrics rows of a run (pandas DataFrame), later sessions winning on repeated steps."""
+    import pandas as pd
+
+    files = sorted((Path(run_dir) / "metrics").glob("steps-*.csv"))
+    frames = [pd.read_csv(f) for f in files if f.stat().st_size > 0]
+    if not frames:
+        return pd.DataFrame()
+    df = pd.concat(frames, ignore_index=True)
+    return df.drop_duplicates("step", keep="last").sort_values("step").reset_index(drop=True)
+
+
+def _to_cpu(obj: Any) -> Any:
+    if isinstance(obj, torch.Tensor):
+        return obj.detach().cpu()
+    if isinstance(obj, dict):
+        return {k: _to_cpu(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(_to_cpu(v) for v in obj)
+    return obj
+
+
+def train(model_name: str, data: Any, run_dir: str | Path, *, config: str | dict = "lite",
+          overrides: dict[str, Any] | None = None, steps: int | None = None, progress: bool = True,
+          resume: bool = True, indices: Any = None) -> TrainResult:
+    """Build ``model_name`` (preset or dict ``config``; ``overrides`` split between model and train
+    configs by key; ``model.k`` / ``train.k`` disambiguate) and train it on ``data``."""
+    model_over, train_over = split_overrides(model_name, config, overrides or {})
+    preset = config if isinstance(config, str) else str(dict(config).get("preset", "lite"))
+    mcfg: Any = config if not model_over else ({"preset": config, **model_over} if isinstance(config, str)
+                                               else {**dict(config), **model_over})
+    tcfg = train_config_for(model_name, preset, train_over)
+    if steps is not None:
+        tcfg = tcfg.replace(steps=int(steps))
+    torch.manual_seed(tcfg.seed)  # initial weights follow the run seed
+    model = build_model(model_name, mcfg)
+    ds = SceneDataset(data, model, train=True, seed=tcfg.seed, indices=indices)
+    return Trainer(model, ds, tcfg, run_dir, resume=resume,
+                   data_source=str(data) if isinstance(data, (str, Path)) else "").fit(progress=progress)
+
+
+def split_overrides(model_name: str, config: Any, overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split ``--set`` overrides into (model config keys, train config keys)."""
+    probe = build_model(model_name, config)
+    model_keys = {f.name for f in dataclasses.fields(probe.config)}
+    train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
+    m, t = {}, {}
+    for k, v in overrides.items():
+        if k.startswith("model."):
+            m[k[6:]] = v
+        elif k.startswith("train."):
+            t[k[6:]] = v
+        elif k in model_keys and k in train_keys:
+            raise ValueError(f"--set {k}: both a model and a train config key; write model.{k} or train.{k}")
+        elif k in model_keys:
+            m[k] = v
+        elif k in train_keys:
+            t[k] = v
+        else:
+            raise ValueError(f"--set {k}: unknown key; model keys: {sorted(model_keys)}; "
+                             f"train keys: {sorted(train_keys)}")
+    return m, t

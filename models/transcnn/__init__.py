@@ -1,0 +1,19 @@
+"""Trans-CNN (transformer + feature fusion bridge + GR-ConvNet); registers ``transcnn`` in :data:`models.base.MODELS`."""
+
+from models.base import MODELS
+
+from .model import (
+    PRESETS,
+    STAGES,
+    TransCNN,
+    TransCNNConfig,
+    TransformerBlock,
+    TransformerFront,
+    build_transcnn,
+    fold_patches,
+)
+
+if "transcnn" not in MODELS:
+    MODELS.add("transcnn", build_transcnn)
+
+__all__ = ["PRESETS", "STAGES", "TransCNN", "TransCNNConfig", "TransformerBlock", "TransformerFront", "build_transcnn", "fold_patches"]

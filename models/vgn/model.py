@@ -1,0 +1,308 @@
+"""VGN: the Volumetric Grasping Network (Breyer et al., CoRL 2020) on graspfactory TSDFs.
+
+Network: three stride-2 Conv3d + ReLU (16/32/64 channels, kernels 5/3/3) down to R/8; three
+decoder blocks Conv3d 3³ + ReLU + 2× trilinear upsampling back to R; heads for quality (sigmoid),
+orientation (4 channels, L2-normalised quaternion x, y, z, w) and width (linear, voxel units).
+
+Frames. VGN's own hand frame has +z approach and the fingers along ±y with the origin at the
+finger root (formats.md §0: x_ours = y_vgn, y_ours = −x_vgn, z_ours = z_vgn). This implementation is
+trained on graspfactory labels, so it predicts **the project grasp frame directly** (+z approach,
++x closing, origin at the grasp centre) and needs no conversion. The parallel-jaw symmetry is a
+180° turn about the approach axis z in both frames; the symmetric target quaternion is
+``q ⊗ (0, 0, 1, 0)`` (= ``R @ FLIP_Z`` of ``labelers.grasp``). Grasps read from VGN/GIGA data by
+``factory.converters`` are already in our frame; ``factory.converters.frames.ours_to_vgn`` maps
+predictions back to VGN's TCP convention.
+
+Because our grasp centre lies between the pads (often inside the object's extent), VGN's mask
+"near observed free space and not inside" would remove true grasp centres; the default mask
+(``mask="surface"``) keeps voxels within half the maximum opening of the observed surface band.
+``mask="vgn"`` reproduces the paper's mask on VGN-convention inputs.
+
+Input encoding (VGN's grid convention): ``(tsdf + 1) / 2`` where observed (weight > 0), 0 where
+never observed: values in [0, 1], 0.5 at the surface.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from factory.payloads import SceneRecord, TSDFGrid
+from labelers.grasp import canonical_quat, matrix_to_quat, quat_to_matrix
+from models.base import GraspPredictions, InputKind, Observation, Predictions
+from models.data import rot90_grid, rotz, shift_grid_z
+from models.registry import ModelConfig, resolve_config
+
+
+@dataclass(frozen=True)
+class VGNConfig(ModelConfig):
+    """VGN hyper-parameters. Defaults = the paper (``full``)."""
+
+    encoder_channels: tuple[int, ...] = (16, 32, 64)
+    encoder_kernels: tuple[int, ...] = (5, 3, 3)
+    decoder_channels: tuple[int, ...] = (64, 32, 16)
+    decoder_kernels: tuple[int, ...] = (3, 3, 3)
+    head_kernel: int = 1  #: paper: 1×1×1 heads (the public code uses 5)
+    upsample: str = "trilinear"  #: "trilinear" (paper) or "nearest" (public code)
+    # --- samples
+    max_grasps: int = 120  #: labelled grasps supervised per scene and sample (padded)
+    balance: bool = True  #: draw at most as many negatives as positives (VGN balances its data)
+    augment_rotate: bool = True  #: random k·90° turns about gravity (train)
+    augment_shift: int = 3  #: random vertical offsets in [−n, n] voxels (train)
+    # --- loss
+    width_weight: float = 0.01  #: weight of the width MSE (voxel units), as in VGN's training script
+    # --- inference
+    smooth_sigma: float = 1.0  #: Gaussian smoothing of quality (voxels)
+    quality_threshold: float = 0.9  #: ε
+    nms_size: int = 4  #: max-filter size (voxels)
+    min_width: float = 0.01  #: m; VGN keeps widths in [1.33, 9.33] voxels of 7.5 mm
+    max_width: float = 0.07  #: m
+    mask: str = "surface"  #: "surface" (grasp centres near the observed surface) or "vgn"
+    max_predictions: int = 64
+
+
+PRESETS = {
+    "full": VGNConfig(),
+    "lite": VGNConfig(encoder_channels=(8, 16, 32), decoder_channels=(32, 16, 8), max_grasps=48,
+                      quality_threshold=0.5),
+    "repo": VGNConfig(decoder_kernels=(3, 3, 5), head_kernel=5, upsample="nearest"),
+}
+
+
+def encode_tsdf(grid: TSDFGrid) -> np.ndarray:
+    """VGN input (R, R, R) float32 in [0, 1]: (tsdf + 1) / 2 where observed, 0 where never observed."""
+    t = np.asarray(grid.tsdf, dtype=np.float32)
+    w = np.asarray(grid.weight, dtype=np.float32)
+    return np.where(w > 0, (t + 1.0) * 0.5, 0.0).astype(np.float32)
+
+
+def symmetric_quat_torch(q: torch.Tensor) -> torch.Tensor:
+    """q ⊗ (0, 0, 1, 0): the grasp turned 180° about its approach axis. (..., 4) xyzw."""
+    x, y, z, w = q.unbind(-1)
+    return torch.stack([y, -x, w, -z], dim=-1)
+
+
+def _conv(cin: int, cout: int, k: int, stride: int = 1) -> nn.Conv3d:
+    return nn.Conv3d(cin, cout, k, stride=stride, padding=k // 2)
+
+
+class VGN(nn.Module):
+    """VGN on a (B, 1, R, R, R) grid; any R (upsampling returns to the encoder's input sizes)."""
+
+    name = "vgn"
+    input_kind = InputKind.TSDF
+
+    def __init__(self, config: VGNConfig) -> None:
+        super().__init__()
+        c = config
+        if not (len(c.encoder_channels) == len(c.encoder_kernels) == len(c.decoder_channels) == len(c.decoder_kernels)):
+            raise ValueError("VGNConfig: encoder/decoder channel and kernel tuples must have the same length")
+        if c.upsample not in ("trilinear", "nearest"):
+            raise ValueError(f"VGNConfig.upsample must be 'trilinear' or 'nearest', got {c.upsample!r}")
+        if c.mask not in ("surface", "vgn"):
+            raise ValueError(f"VGNConfig.mask must be 'surface' or 'vgn', got {c.mask!r}")
+        self.config = c
+        enc, cin = [], 1
+        for ch, k in zip(c.encoder_channels, c.encoder_kernels, strict=True):
+            enc.append(_conv(cin, ch, k, stride=2))
+            cin = ch
+        self.encoder = nn.ModuleList(enc)
+        dec = []
+        for ch, k in zip(c.decoder_channels, c.decoder_kernels, strict=True):
+            dec.append(_conv(cin, ch, k))
+            cin = ch
+        self.decoder = nn.ModuleList(dec)
+        self.head_quality = _conv(cin, 1, c.head_kernel)
+        self.head_rotation = _conv(cin, 4, c.head_kernel)
+        self.head_width = _conv(cin, 1, c.head_kernel)
+
+    # ------------------------------------------------------------------ network
+    def forward(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """batch["tsdf"] (B, 1, R, R, R) float32 → quality_logit/quality (B, R, R, R), rotation (B, 4, R, R, R)
+        (unit quaternions x, y, z, w, world frame), width (B, R, R, R) in voxels."""
+        x = batch["tsdf"]
+        sizes = []
+        for conv in self.encoder:
+            sizes.append(x.shape[-3:])
+            x = F.relu(conv(x))
+        for conv, size in zip(self.decoder, reversed(sizes), strict=True):
+            x = F.relu(conv(x))
+            kw = {"align_corners": False} if self.config.upsample == "trilinear" else {}
+            x = F.interpolate(x, size=tuple(size), mode=self.config.upsample, **kw)
+        logit = self.head_quality(x)[:, 0]
+        rot = F.normalize(self.head_rotation(x), dim=1, eps=1e-8)
+        return {"quality_logit": logit, "quality": torch.sigmoid(logit), "rotation": rot,
+                "width": self.head_width(x)[:, 0]}
+
+    # ------------------------------------------------------------------ samples
+    def make_sample(self, record: SceneRecord, rng: np.random.Generator, train: bool) -> dict[str, np.ndarray]:
+        """tsdf (1, R, R, R) float32; per labelled grasp (padded to ``max_grasps``): index (M, 3) int64 voxel,
+        quat (M, 4) float32 world xyzw, width (M,) float32 voxels, label (M,) float32, valid (M,) float32."""
+        c = self.config
+        grid = record.tsdf
+        R, vs = grid.resolution, float(grid.voxel_size)
+        x = encode_tsdf(grid)
+        g = record.labels.grasps
+        pos = np.asarray(g.position, np.float64)
+        rot = quat_to_matrix(g.quat_xyzw) if len(g) else np.zeros((0, 3, 3))
+        label = np.asarray(g.success, bool)
+        if train and c.augment_rotate:
+            k = int(rng.integers(4))
+            if k:
+                x = rot90_grid(x, k)
+                centre = np.asarray(grid.origin) + R * vs / 2.0
+                Rz = rotz(k * np.pi / 2)
+                pos = (pos - centre) @ Rz.T + centre
+                rot = Rz @ rot
+        if train and c.augment_shift > 0:
+            dz = int(rng.integers(-c.augment_shift, c.augment_shift + 1))
+            if dz:
+                x = shift_grid_z(x, dz, 0.0)
+                pos = pos + np.array([0.0, 0.0, dz * vs])
+        ijk = np.floor((pos - np.asarray(grid.origin)) / vs).astype(np.int64)
+        inside = np.all((ijk >= 0) & (ijk < R), axis=1)
+        rows = np.flatnonzero(inside)
+        if train:
+            rows = rng.permutation(rows)
+        # one label per voxel (positives win): conflicting targets in one voxel cannot be fitted
+        rows = rows[np.argsort(~label[rows], kind="stable")]
+        _, first = np.unique(np.ravel_multi_index(ijk[rows].T, (R, R, R)), return_index=True) if len(rows) \
+            else (None, np.zeros(0, np.int64))
+        rows = rows[np.sort(first)]
+        pos_rows, neg_rows = rows[label[rows]], rows[~label[rows]]
+        M = c.max_grasps
+        if c.balance and len(pos_rows):
+            neg_rows = neg_rows[: len(pos_rows)]
+        chosen = np.concatenate([pos_rows, neg_rows])
+        if len(chosen) > M:
+            chosen = rng.choice(chosen, size=M, replace=False) if train else chosen[:M]
+        n = len(chosen)
+        out_idx = np.zeros((M, 3), np.int64)
+        out_q = np.tile(np.array([0, 0, 0, 1], np.float32), (M, 1))
+        out_w = np.zeros(M, np.float32)
+        out_l = np.zeros(M, np.float32)
+        valid = np.zeros(M, np.float32)
+        if n:
+            out_idx[:n] = ijk[chosen]
+            out_q[:n] = matrix_to_quat(rot[chosen])
+            out_w[:n] = np.asarray(g.width, np.float64)[chosen] / vs
+            out_l[:n] = label[chosen]
+            valid[:n] = 1.0
+        return {"tsdf": x[None].astype(np.float32), "index": out_idx, "quat": out_q, "width": out_w,
+                "label": out_l, "valid": valid}
+
+    # ------------------------------------------------------------------ loss
+    @staticmethod
+    def _gather(volume: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """volume (B, [C,] R, R, R), index (B, M, 3) → (B, M[, C])."""
+        B = volume.shape[0]
+        b = torch.arange(B, device=index.device)[:, None].expand(-1, index.shape[1])
+        i, j, k = index.unbind(-1)
+        if volume.dim() == 4:
+            return volume[b, i, j, k]
+        return volume.permute(0, 2, 3, 4, 1)[b, i, j, k]
+
+    def loss(self, outputs: dict[str, torch.Tensor], batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        """BCE(quality) + label · (symmetric quaternion loss + width_weight · width MSE), mean over valid grasps."""
+        index, valid, label = batch["index"].long(), batch["valid"].float(), batch["label"].float()
+        logit = self._gather(outputs["quality_logit"], index)
+        rot = self._gather(outputs["rotation"], index)
+        width = self._gather(outputs["width"], index)
+        q1 = batch["quat"].float()
+        q2 = symmetric_quat_torch(q1)
+        l_rot = torch.minimum(1 - (rot * q1).sum(-1).abs(), 1 - (rot * q2).sum(-1).abs())
+        l_w = (width - batch["width"].float()) ** 2
+        bce = F.binary_cross_entropy_with_logits(logit, label, reduction="none")
+        n = valid.sum().clamp_min(1.0)
+        total = (valid * (bce + label * (l_rot + self.config.width_weight * l_w))).sum() / n
+        with torch.no_grad():
+            npos = (valid * label).sum().clamp_min(1.0)
+            acc = (valid * ((logit > 0).float() == label).float()).sum() / n
+            metrics = {"loss": float(total), "bce": float((valid * bce).sum() / n),
+                       "rot": float((valid * label * l_rot).sum() / npos),
+                       "width_mse": float((valid * label * l_w).sum() / npos), "accuracy": float(acc)}
+        return total, metrics
+
+    # ------------------------------------------------------------------ inference
+    @torch.no_grad()
+    def predict(self, obs: Observation) -> Predictions:
+        if obs.tsdf is None:
+            raise ValueError("vgn needs a TSDF grid in the observation (Observation.tsdf is None)")
+        was_training = self.training
+        self.eval()
+        try:
+            dev = next(self.parameters()).device
+            x = torch.from_numpy(encode_tsdf(obs.tsdf))[None, None].to(dev)
+            out = self.forward({"tsdf": x})
+        finally:
+            self.train(was_training)
+        return Predictions(grasps=decode(out["quality"][0].cpu().numpy(), out["rotation"][0].cpu().numpy(),
+                                         out["width"][0].cpu().numpy(), obs.tsdf, self.config))
+
+    def target_maps(self, sample: dict[str, np.ndarray], radius: int = 2) -> dict[str, np.ndarray]:
+        """Perfect network outputs for a sample: quality 1 in a (2r+1)³ cube around each positive voxel.
+
+        quality (R, R, R), rotation (4, R, R, R), width (R, R, R) voxels — the inputs of :func:`decode`.
+        """
+        R = sample["tsdf"].shape[-1]
+        q = np.zeros((R, R, R), np.float32)
+        rot = np.zeros((4, R, R, R), np.float32)
+        rot[3] = 1.0
+        w = np.zeros((R, R, R), np.float32)
+        for n in np.flatnonzero((sample["valid"] > 0) & (sample["label"] > 0)):
+            lo = np.maximum(sample["index"][n] - radius, 0)
+            hi = np.minimum(sample["index"][n] + radius + 1, R)
+            sl = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+            q[sl] = 1.0
+            rot[(slice(None),) + sl] = sample["quat"][n][:, None, None, None]
+            w[sl] = sample["width"][n]
+        return {"quality": q, "rotation": rot, "width": w}
+
+
+def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: TSDFGrid,
+           config: VGNConfig) -> GraspPredictions:
+    """VGN post-processing → grasps in the project frame, world coordinates, sorted by score.
+
+    quality (R, R, R) in [0, 1]; rotation (4, R, R, R) quaternions xyzw; width (R, R, R) voxels.
+    Steps: Gaussian smoothing (σ = ``smooth_sigma``), distance mask, width range, threshold ε,
+    max-filter NMS (``nms_size``), voxel centre → world.
+    """
+    from scipy import ndimage
+
+    c = config
+    vs = float(grid.voxel_size)
+    q = ndimage.gaussian_filter(quality.astype(np.float64), sigma=c.smooth_sigma, mode="nearest") \
+        if c.smooth_sigma > 0 else quality.astype(np.float64)
+    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
+    if c.mask == "vgn":
+        enc = np.where(w > 0, (t + 1.0) / 2.0, 0.0)
+        outside, inside = enc > 0.5, (enc > 1e-3) & (enc < 0.5)
+        keep = ndimage.binary_dilation(outside, iterations=2, mask=~inside)
+    else:
+        surface = (w > 0) & (np.abs(t) < 0.5)
+        it = max(1, math.ceil(c.max_width / 2.0 / vs))
+        keep = ndimage.binary_dilation(surface, iterations=it) if surface.any() else surface
+    q = np.where(keep, q, 0.0)
+    q = np.where((width >= c.min_width / vs) & (width <= c.max_width / vs), q, 0.0)
+    peaks = (q >= c.quality_threshold) & (q > 0)
+    if c.nms_size > 1:
+        peaks &= q == ndimage.maximum_filter(q, size=c.nms_size)
+    ijk = np.argwhere(peaks)
+    if len(ijk) == 0:
+        return GraspPredictions.empty()
+    score = q[tuple(ijk.T)]
+    order = np.argsort(-score, kind="stable")[: c.max_predictions]
+    ijk, score = ijk[order], score[order]
+    position = np.asarray(grid.origin) + (ijk + 0.5) * vs
+    quat = canonical_quat(rotation[(slice(None),) + tuple(ijk.T)].T.astype(np.float64))
+    return GraspPredictions(position=position, quat_xyzw=quat, width=width[tuple(ijk.T)] * vs, score=score)
+
+
+def build_vgn(config: str | dict | VGNConfig = "lite") -> VGN:
+    return VGN(resolve_config(VGNConfig, config, PRESETS))

@@ -1,0 +1,25 @@
+"""Scenes built in code for the labeler tests (primitives on a table, analytic answers)."""
+
+import numpy as np
+import pytest
+
+from labelers.gripper import preset
+from labelers.testing import box_asset, clutter_state, make_record, make_state, resting
+
+
+@pytest.fixture(scope="session")
+def franka():
+    return preset("franka")
+
+
+@pytest.fixture(scope="session")
+def box_scene():
+    """One 4.5 cm cube resting on the table at (0.15, 0.15)."""
+    box = box_asset((0.045, 0.045, 0.045), friction=0.8)
+    return make_state([(box, resting(box, 0.15, 0.15))])
+
+
+@pytest.fixture(scope="session")
+def clutter_record():
+    return make_record(clutter_state(np.random.default_rng(1), 5), cloud_points=2000)
+

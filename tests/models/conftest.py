@@ -1,0 +1,97 @@
+"""Fixtures of the model tests: tiny scenes with analytic answers, built in code (no renderer, no physics).
+
+All scenes come from :func:`models.data.synthetic_scene` (boxes on the table plane z = 0 in a
+0.3 m workspace):
+
+* TSDF: the exact signed distance of (boxes ∪ table slab) at voxel centres / truncation, clipped to
+  [−1, 1]; weight 0 deeper than the truncation inside solids (as fusion leaves them).
+* one depth view from a camera 0.55 m above the workspace centre looking straight down (OpenCV frame,
+  x_cam = x_world, y_cam = −y_world), 160 × 120 px, f = 200 px, by exact ray/box/plane intersection;
+  mask and RGB (box k coloured, table grey).
+* the fused cloud (= view 0) with analytic outward normals; suction labels and per-point labels
+  aligned with the cloud.
+* grasps (``models.data.box_face_grasps``) in the project grasp frame built with
+  ``labelers.grasp.frame_from_axes``: top-down positives 1 cm below the top face closing across the
+  narrower side, a side grasp at mid height, and negatives (too wide / in free space).
+
+Fixtures (function-scoped unless noted; records are immutable so sharing is safe):
+
+``box_record``        one 5 × 3 × 6 cm box at the workspace centre (session).
+``tilted_record``     the same box seen by a camera tilted 0.5 rad (sides and finger contacts visible) (session).
+``three_box_record``  three boxes with one top-down grasp each and a fourth with a side grasp (session).
+``tiny_records``      4 random scenes of 1–3 boxes, seeded (session).
+``tiny_store``        ``tiny_records`` written with ``factory.store.write_records``; its URL (session).
+``make_scene``        the :func:`models.data.synthetic_scene` function itself, for custom scenes.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from models.data import BoxSpec, synthetic_library, synthetic_records, synthetic_scene, three_box_scene
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+    yield
+
+
+@pytest.fixture(scope="session")
+def box_record():
+    return synthetic_scene([BoxSpec()])
+
+
+@pytest.fixture(scope="session")
+def tilted_record():
+    return synthetic_scene([BoxSpec()], tilt=0.5)
+
+
+@pytest.fixture(scope="session")
+def three_box_record():
+    """See :func:`models.data.three_box_scene`: four boxes, four well-separated known grasps."""
+    return three_box_scene()
+
+
+@pytest.fixture(scope="session")
+def tiny_records():
+    return synthetic_records(4, seed=3)
+
+
+@pytest.fixture(scope="session")
+def tiny_store(tiny_records, tmp_path_factory):
+    store = pytest.importorskip("factory.store")
+    url = str(tmp_path_factory.mktemp("models-store") / "tiny.zarr")
+    store.write_records(url, tiny_records, spec_dict={"name": "models-tests", "version": 1},
+                        library_assets=synthetic_library(tiny_records), overwrite=True)
+    return url
+
+
+@pytest.fixture
+def make_scene():
+    return synthetic_scene
+
+
+def _overfit(model, batch, *, steps: int = 200, lr: float = 3e-3, target: float = 0.1) -> tuple[float, float, int]:
+    """Adam on one fixed batch until loss ≤ target · initial loss or ``steps``; returns (first, last, steps)."""
+    torch.manual_seed(0)
+    model.train()
+    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr)
+    first = last = None
+    for i in range(steps):
+        loss, _ = model.loss(model(batch), batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        last = float(loss.detach())
+        first = last if first is None else first
+        if last <= target * first:
+            return first, last, i + 1
+    return first, last, steps
+
+
+@pytest.fixture
+def overfit():
+    """``overfit(model, batch, steps=200, lr=3e-3, target=0.1) -> (first_loss, last_loss, steps_used)``."""
+    return _overfit

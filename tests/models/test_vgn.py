@@ -1,0 +1,141 @@
+"""VGN: architecture facts, targets and augmentation, symmetric loss, perfect-target decoding, overfitting."""
+
+import numpy as np
+import pytest
+import torch
+
+from labelers.grasp import FLIP_Z, quat_to_matrix, rotation_distance
+from models.base import Observation
+from models.data import collate, sample_rng
+from models.registry import count_parameters
+from models.vgn import VGNConfig, build_vgn, decode, encode_tsdf, symmetric_quat_torch
+
+
+def test_presets_and_parameter_counts():
+    assert build_vgn("full").config == VGNConfig()
+    # the public code's layout (k5 heads, last decoder conv k5) has the reference count 313,238
+    assert count_parameters(build_vgn("repo")) == 313_238
+    assert count_parameters(build_vgn("lite")) < count_parameters(build_vgn("full"))
+    cfg = build_vgn({"preset": "lite", "quality_threshold": 0.7}).config
+    assert cfg.quality_threshold == 0.7 and cfg.encoder_channels == (8, 16, 32)
+    assert VGNConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown config key"):
+        build_vgn({"encoder_chanels": [1, 2, 3]})
+
+
+def test_forward_shapes_any_resolution():
+    m = build_vgn("lite")
+    for R in (40, 30):
+        out = m({"tsdf": torch.rand(2, 1, R, R, R)})
+        assert out["quality"].shape == (2, R, R, R) and out["rotation"].shape == (2, 4, R, R, R)
+        assert out["width"].shape == (2, R, R, R) and out["quality"].dtype == torch.float32
+        assert torch.allclose(out["rotation"].norm(dim=1), torch.ones(2, R, R, R), atol=1e-5)
+        assert ((out["quality"] >= 0) & (out["quality"] <= 1)).all()
+
+
+def test_symmetric_quaternion_is_180_about_approach():
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(20, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q2 = symmetric_quat_torch(torch.from_numpy(q)).numpy()
+    assert np.allclose(quat_to_matrix(q2), quat_to_matrix(q) @ FLIP_Z, atol=1e-9)
+
+
+def test_sample_targets_and_augmentation_line_up(box_record):
+    m = build_vgn("lite")
+    g = box_record.labels.grasps
+    plain = m.make_sample(box_record, sample_rng(0, 0, 0), train=False)
+    assert plain["tsdf"].shape == (1, 32, 32, 32) and plain["tsdf"].dtype == np.float32
+    assert plain["index"].dtype == np.int64 and plain["quat"].shape == (48, 4)
+    n = int(plain["valid"].sum())
+    assert 0 < n <= len(g) and plain["label"][:n].sum() >= 1
+    enc = encode_tsdf(box_record.tsdf)
+    for seed in range(6):  # rotations k·90° and vertical shifts move grid and grasps together
+        s = m.make_sample(box_record, sample_rng(seed, 1, 0), train=True)
+        k = int(s["valid"].sum())
+        assert k >= 1
+        # each augmented target voxel reads the same TSDF value as some original grasp voxel,
+        # and its orientation is the original turned about +z by a multiple of 90°
+        vals = s["tsdf"][0][tuple(s["index"][:k].T)]
+        orig = enc[tuple(plain["index"][:n].T)]
+        assert all(np.isclose(orig, v).any() for v in vals)
+        Rs, Ro = quat_to_matrix(s["quat"][:k]), quat_to_matrix(plain["quat"][:n])
+        for Ra in Rs:
+            turns = [np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+                     for a in np.arange(4) * np.pi / 2]
+            assert min(rotation_distance(T @ Rb, Ra) for T in turns for Rb in Ro) < 1e-5
+        assert np.all((s["index"][:k] >= 0) & (s["index"][:k] < 32))
+
+
+def test_loss_uses_the_symmetric_twin():
+    m = build_vgn("lite")
+    R = 16
+    q = torch.tensor([0.3, -0.2, 0.5, 0.7886])
+    q = q / q.norm()
+    rot = torch.zeros(1, 4, R, R, R)
+    rot[:] = symmetric_quat_torch(q)[None, :, None, None, None]  # prediction = the twin
+    outputs = {"quality_logit": torch.full((1, R, R, R), 20.0), "rotation": rot, "width": torch.full((1, R, R, R), 4.0)}
+    batch = {"index": torch.tensor([[[3, 4, 5]]]), "quat": q[None, None], "width": torch.tensor([[4.0]]),
+             "label": torch.tensor([[1.0]]), "valid": torch.tensor([[1.0]])}
+    loss, metrics = m.loss(outputs, batch)
+    assert metrics["rot"] < 1e-6 and loss.item() < 1e-6
+
+
+def test_decoding_perfect_targets_returns_ground_truth(three_box_record):
+    m = build_vgn("full")
+    rec = three_box_record
+    s = m.make_sample(rec, sample_rng(0, 0, 0), train=False)
+    maps = m.target_maps(s)
+    pred = decode(maps["quality"], maps["rotation"], maps["width"], rec.tsdf, m.config)
+    g = rec.labels.grasps
+    assert len(pred) == len(g) == 4
+    vs = rec.tsdf.voxel_size
+    Rp, Rg = quat_to_matrix(pred.quat_xyzw), quat_to_matrix(g.quat_xyzw)
+    for i in range(len(g)):
+        d = np.linalg.norm(pred.position - g.position[i], axis=1)
+        j = int(d.argmin())
+        assert d[j] <= 0.5 * np.sqrt(3) * vs + 1e-6  # voxel centre of the grasp's voxel
+        assert rotation_distance(Rp[j], Rg[i]) < 1e-3
+        assert abs(pred.width[j] - g.width[i]) < 1e-5
+    assert np.all(np.diff(pred.score) <= 0)
+
+
+def test_decode_respects_threshold_mask_and_width(three_box_record):
+    m = build_vgn("full")
+    rec = three_box_record
+    s = m.make_sample(rec, sample_rng(0, 0, 0), train=False)
+    maps = m.target_maps(s)
+    assert len(decode(maps["quality"] * 0.5, maps["rotation"], maps["width"], rec.tsdf, m.config)) == 0
+    assert len(decode(maps["quality"], maps["rotation"], maps["width"] * 20, rec.tsdf, m.config)) == 0
+    far = np.zeros_like(maps["quality"])
+    far[2:7, 2:7, 25:30] = 1.0  # free space far above the table: masked out
+    assert len(decode(far, maps["rotation"], np.full_like(far, 4.0), rec.tsdf, m.config)) == 0
+    vgn_mask = m.config.replace(mask="vgn")
+    decode(maps["quality"], maps["rotation"], maps["width"], rec.tsdf, vgn_mask)  # runs
+
+
+def test_overfits_one_batch_and_predicts(box_record, overfit):
+    torch.manual_seed(0)
+    m = build_vgn("lite")
+    batch = collate([m.make_sample(box_record, sample_rng(0, 0, 0), train=False)])
+    first, last, _ = overfit(m, batch, steps=250, lr=3e-3)
+    assert last <= 0.1 * first, (first, last)
+    pred = m.predict(Observation.from_record(box_record)).grasps
+    assert len(pred) >= 1
+    lo, hi = box_record.scene.workspace_min, box_record.scene.workspace_max
+    assert np.all((pred.position >= lo) & (pred.position <= hi))
+    assert np.allclose(np.linalg.norm(pred.quat_xyzw, axis=1), 1, atol=1e-5) and np.all(pred.quat_xyzw[:, 3] >= 0)
+
+
+def test_our_symmetry_is_vgns_symmetry_in_its_frame():
+    frames = pytest.importorskip("factory.converters.frames")
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(10, 4))
+    T = np.tile(np.eye(4), (10, 1, 1))
+    T[:, :3, :3] = quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    T_twin = T.copy()
+    T_twin[:, :3, :3] = T[:, :3, :3] @ FLIP_Z
+    a, b = frames.ours_to_vgn(T), frames.ours_to_vgn(T_twin)
+    Rz_pi = np.diag([-1.0, -1.0, 1.0])  # VGN's second target: the TCP turned by π about its z
+    assert np.allclose(a[:, :3, :3] @ Rz_pi, b[:, :3, :3], atol=1e-9)
+    assert np.allclose(a[:, :3, 3], b[:, :3, 3])
