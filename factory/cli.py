@@ -16,6 +16,7 @@ import importlib
 import json
 import logging
 import sys
+from typing import Any
 from collections.abc import Sequence
 
 EPILOG = """\
@@ -121,6 +122,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(json.dumps(info, indent=1) if args.json else "\n".join(f"{k}: {v}" for k, v in info.items()))
         return 0
     s = ds.summary()
+    s["labels"] = ds.label_summary()
     if args.json:
         print(json.dumps(s, indent=1, sort_keys=True, default=str))
         return 0
@@ -135,6 +137,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(f"    rejected {r['source']}/{r['name']}: {r['reason']}")
     print("  rows: " + ", ".join(f"{k} {v}" for k, v in s["rows"].items()))
     print(f"  bytes: {_mb(s['bytes'])} stored ({_mb(s['raw_bytes'])} uncompressed)")
+    _print_labels(s["labels"])
     if s["time_per_scene_s"]:
         print("  time per scene: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in s["time_per_scene_s"].items()))
     prov = s.get("provenance", {})
@@ -142,6 +145,33 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(f"  made by graspfactory {prov.get('packages', {}).get('graspfactory')} "
               f"git {str(prov.get('git_revision'))[:10]} on {prov.get('created_at')}")
     return 0
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _print_labels(lab: dict[str, Any]) -> None:
+    """Label counts, positive rates per labeler, analytic-vs-physics agreement and failure reasons."""
+    g, a, su, pt = lab["grasps"], lab["agreement"], lab["suction"], lab["points"]
+    if not (g["rows"] or su["rows"] or pt["rows"]):
+        print("  labels: none (the spec has no labels section)")
+        return
+    print(f"  grasps: {g['rows']} rows; collision-free {_pct(g['collision_free_rate'])}, force closure at "
+          f"mu <= {a['mu']} {_pct(g['force_closure_rate'])}, physics trials {g['physics_run']} "
+          f"({_pct(g['physics_success_rate'])} held), final positives {_pct(g['success_rate'])}")
+    if a["trials"]:
+        print(f"  analytic vs physics: agree on {_pct(a['analytic_vs_physics'])} of {a['trials']} trials "
+              f"(tp {a['tp']}, fp {a['fp']}, fn {a['fn']}, tn {a['tn']})")
+    reasons = {k: v for k, v in lab["outcomes"].items() if v and k not in ("NOT_RUN", "SUCCESS")}
+    if reasons:
+        print("  physics failure reasons: " + ", ".join(f"{k.lower()} {v}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])))
+    if su["rows"]:
+        print(f"  suction: {su['rows']} points; score > 0.5 {_pct(su['score_gt_0.5'] / su['rows'])}, "
+              f"approach blocked {_pct(su['collision'] / su['rows'])}, mean score {su['mean_score']:.3f}")
+    if pt["rows"]:
+        print(f"  per-point: {pt['rows']} points; contact positives {_pct(pt['contact'] / pt['rows'])}, "
+              f"mean graspness {pt['mean_graspness']:.3f}")
 
 
 def _ranges(xs: Sequence[int]) -> str:

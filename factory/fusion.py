@@ -73,12 +73,16 @@ def integrate_tsdf(
     depth = np.asarray(depth, dtype=np.float32).reshape(-1, *np.shape(depth)[-2:])
     V, H, W = depth.shape
     intr = o3d.camera.PinholeCameraIntrinsic(int(W), int(H), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
-    color = o3d.geometry.Image(np.zeros((H, W, 3), dtype=np.uint8))
+    # an RGBDImage built by hand: create_from_color_and_depth would convert both images (~2.5 ms a view);
+    # the depth is already float32 metres, the colour is ignored by a NoColor volume
+    color = o3d.geometry.Image(np.zeros((H, W), dtype=np.float32))
     for i in range(V):
-        rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-            color, o3d.geometry.Image(np.ascontiguousarray(depth[i])), depth_scale=1.0, depth_trunc=float(depth_trunc),
-            convert_rgb_to_intensity=False,
-        )
+        di = np.ascontiguousarray(depth[i], dtype=np.float32)
+        if depth_trunc > 0 and float(di.max(initial=0.0)) > depth_trunc:
+            di = np.where(di > depth_trunc, np.float32(0.0), di)
+        rgbd = o3d.geometry.RGBDImage()
+        rgbd.color = color
+        rgbd.depth = o3d.geometry.Image(di)
         vol.integrate(rgbd, intr, invert_transform(T_world_cam[i]))
     a = np.asarray(vol.extract_volume_tsdf()).reshape(resolution, resolution, resolution, 2)
     return TSDFGrid(
@@ -128,13 +132,16 @@ def voxel_centroids(points: np.ndarray, voxel: float, lo: np.ndarray, hi: np.nda
         ident = np.arange(n, dtype=np.int64)
         return (p.copy(), ident, ident) if return_inverse else (p.copy(), ident)
     lo = np.asarray(lo, dtype=np.float64)
-    dims = np.maximum(np.ceil((np.asarray(hi, dtype=np.float64) - lo) / voxel).astype(np.int64), 1)
-    ijk = np.clip(np.floor((p - lo) / voxel).astype(np.int64), 0, dims - 1)
-    # a dense table over the occupied bounding box only (the same voxel grid, anchored at lo)
-    base = ijk.min(axis=0)
-    ijk -= base
-    dims = ijk.max(axis=0) + 1
-    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    full = np.maximum(np.ceil((np.asarray(hi, dtype=np.float64) - lo) / voxel).astype(np.int64), 1)
+    # per-axis 1-D work (contiguous), a dense table over the occupied bounding box only
+    cols = []
+    for a in range(3):
+        c = np.floor((p[:, a] - lo[a]) * (1.0 / voxel)).astype(np.int64)
+        np.clip(c, 0, full[a] - 1, out=c)
+        c -= c.min()
+        cols.append(c)
+    dims = np.array([int(c.max()) + 1 for c in cols], dtype=np.int64)
+    key = (cols[0] * dims[1] + cols[1]) * dims[2] + cols[2]
     ncell = int(dims.prod())
     if ncell > 50_000_000:  # huge grid: sort instead of a dense table
         uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
@@ -148,9 +155,8 @@ def voxel_centroids(points: np.ndarray, voxel: float, lo: np.ndarray, hi: np.nda
     inv = remap[key]
     c = cnt[occ].astype(np.float64)
     cen = np.stack([np.bincount(inv, weights=p[:, d], minlength=len(occ)) for d in range(3)], 1) / c[:, None]
-    first = np.empty(len(occ), dtype=np.int64)
-    # repeated indices: numpy's 1-D fancy assignment writes in order, so each voxel keeps its last point
-    first[inv[::-1]] = np.arange(n - 1, -1, -1, dtype=np.int64)  # ... i.e. the first, reversed
+    first = np.full(len(occ), n, dtype=np.int64)
+    np.minimum.at(first, inv, np.arange(n, dtype=np.int64))  # unbuffered: well defined with repeats
     return (cen, first, inv) if return_inverse else (cen, first)
 
 
@@ -197,14 +203,14 @@ class _ViewPixels:
     def __init__(self, views: DepthViews, i: int, lo: np.ndarray, hi: np.ndarray, normal_step: int = 2,
                  max_jump: float | None = None, stride: int = 1) -> None:
         d = np.asarray(views.depth[i])
-        if stride > 1:
-            sub = np.zeros(d.shape, dtype=bool)
-            sub[::stride, ::stride] = True
-            flat = np.flatnonzero((d > 0) & sub)
-        else:
-            flat = np.flatnonzero(d.ravel() > 0)
-        rows, cols = np.divmod(flat, d.shape[1])
-        z = d.ravel()[flat].astype(np.float64)
+        s = max(1, int(stride))
+        ds = d[::s, ::s]
+        sflat = np.flatnonzero(ds > 0)
+        rows, cols = np.divmod(sflat, ds.shape[1])
+        z = ds.ravel()[sflat].astype(np.float64)
+        rows *= s
+        cols *= s
+        flat = rows * d.shape[1] + cols
         K = views.K
         T = views.T_world_cam[i]
         xc = (cols - K[0, 2]) * (z / K[0, 0])

@@ -111,7 +111,7 @@ class SceneCollider:
         objs = self.objs
         tn, tb, th = np.nonzero(ov[todo])  # candidate (pose, box, hull) pairs, pose-major
         cur, cur_b, found = -1, -1, False
-        for a, b, h in zip(tn.tolist(), tb.tolist(), th.tolist()):
+        for a, b, h in zip(tn.tolist(), tb.tolist(), th.tolist(), strict=True):
             if a != cur:
                 cur, cur_b, found = a, -1, False
             elif found:

@@ -101,7 +101,7 @@ def wrench_closure_check(points: np.ndarray, normals: np.ndarray, mu: float, fac
 
     centre = points.mean(axis=0)
     W = []
-    for c, n in zip(points, normals):
+    for c, n in zip(points, normals, strict=True):
         inward = -n / np.linalg.norm(n)
         a = np.cross(inward, [1.0, 0, 0])
         if np.linalg.norm(a) < 1e-6:

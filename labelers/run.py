@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from factory.payloads import (NEVER_MU, GraspOutcome, GraspTable, LabelSet, PointLabels, SceneRecord, SuctionTable)
+from factory.payloads import NEVER_MU, GraspOutcome, GraspTable, LabelSet, PointLabels, SceneRecord, SuctionTable
 from factory.registry import Registry
 from labelers.collision import SceneCollider, check_collision, finger_contacts
 from labelers.grasp import matrix_to_quat
@@ -64,12 +64,12 @@ def source_points(ctx: LabelContext, on: str, n: int, rng: np.random.Generator,
     c = ctx.record.cloud
     P = np.asarray(c.points, float)
     N = np.asarray(c.normals, float)
-    O = np.asarray(c.object_index, np.int16)
+    obj = np.asarray(c.object_index, np.int16)
     keep = np.flatnonzero(P[:, 2] > CLOUD_MIN_Z) if objects_only else np.arange(len(P))
     if len(keep) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int16)
     pick = keep[rng.integers(0, len(keep), size=n)] if len(keep) > n else keep
-    return P[pick], N[pick], O[pick]
+    return P[pick], N[pick], obj[pick]
 
 
 def sample_candidates(ctx: LabelContext, s: SamplerSpec, rng: np.random.Generator) -> Candidates:
@@ -141,7 +141,7 @@ def keep_widest_run(table: GraspTable, c: Candidates) -> GraspTable:
     pi = c.point_index
     starts = np.flatnonzero(np.r_[True, pi[1:] != pi[:-1]])
     ends = np.r_[starts[1:], len(pi)]
-    for a, b in zip(starts, ends):
+    for a, b in zip(starts, ends, strict=True):
         j = widest_run_middle(table.success[a:b])
         rows.append(a + j if j >= 0 else b - 1)
     return table.take(np.asarray(rows, np.int64))

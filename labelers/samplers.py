@@ -191,7 +191,7 @@ def _cloud_pairs(points, normals, idx, mu, max_width, rng):
     cos_half = np.cos(np.arctan(mu))
     keep, p2s = [], []
     nbrs = tree.query_ball_point(points[idx], r=max_width)
-    for j, (i, nb) in enumerate(zip(idx, nbrs)):
+    for j, (i, nb) in enumerate(zip(idx, nbrs, strict=True)):
         nb = np.asarray(nb)
         if len(nb) < 2:
             continue

@@ -113,13 +113,13 @@ class PhysicsSpec:
     lift: float = 0.1
     shake: bool = False
     hold: float = 0.5
-    timestep: float = 0.004
+    timestep: float = 0.005
     approach_time: float = 0.1
-    close_time: float = 0.15
-    lift_time: float = 0.2
+    close_time: float = 0.12
+    lift_time: float = 0.15
     shake_time: float = 0.2
     max_trials: int = 0
-    isolate: float = 0.03
+    isolate: float = 0.02
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -217,7 +217,7 @@ def _num_list(ctx: Ctx, node: Any, *, lo: float, hi: float, lo_open: bool = True
     if not isinstance(node, (list, tuple)) or not node:
         raise ctx.error(f"expected a non-empty list of {what}", value=node, allowed=f"a list of {what} in ({lo}, {hi}]")
     out = tuple(ctx.child(i).number(v, lo=lo, hi=hi, lo_open=lo_open) for i, v in enumerate(node))
-    if increasing and any(b <= a for a, b in zip(out, out[1:])):
+    if increasing and any(b <= a for a, b in zip(out, out[1:], strict=False)):
         raise ctx.error("values must be strictly increasing", value=list(node), allowed=f"increasing {what}")
     return out
 

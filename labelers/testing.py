@@ -11,8 +11,7 @@ import hashlib
 
 import numpy as np
 
-from factory.payloads import DepthViews, PointCloud, SceneRecord, SceneState, TSDFGrid, ObjectAsset
-
+from factory.payloads import DepthViews, ObjectAsset, PointCloud, SceneRecord, SceneState, TSDFGrid
 
 #: A top-down grasp frame (columns x closing = world x, y = z × x, z approach = world −z).
 TOP_DOWN = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
@@ -90,8 +89,8 @@ def make_record(state: SceneState, *, cloud_points: int = 3000, seed: int = 0, i
     tp = np.column_stack([rng.uniform(c[0] - 0.1, c[0] + 0.1, k), rng.uniform(c[1] - 0.1, c[1] + 0.1, k), np.zeros(k)])
     P = np.concatenate([p, tp]).astype(np.float32)
     N = np.concatenate([n, np.tile([0, 0, 1.0], (k, 1))]).astype(np.float32)
-    O = np.concatenate([o, np.full(k, -1, np.int16)])
-    cloud = PointCloud(points=P, normals=N, object_index=O, view=np.full(len(P), -1, np.int16))
+    obj = np.concatenate([o, np.full(k, -1, np.int16)])
+    cloud = PointCloud(points=P, normals=N, object_index=obj, view=np.full(len(P), -1, np.int16))
     views = DepthViews(K=np.eye(3), T_world_cam=np.zeros((0, 4, 4)), depth=np.zeros((0, 1, 1), np.float32),
                        mask=np.zeros((0, 1, 1), np.int16))
     tsdf = TSDFGrid(tsdf=np.zeros((0, 0, 0), np.float32), weight=np.zeros((0, 0, 0), np.float32),

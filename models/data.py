@@ -354,7 +354,8 @@ def box_face_grasps(boxes: Sequence[BoxSpec], *, max_opening: float = 0.08, top_
     side (when it fits in ``max_opening``), centred ``top_depth`` m below the top face at three points
     along the jaw direction; a side grasp per box approaching along −x_box at mid height, closing
     across y_box. Negatives: a top-down grasp across the wider side when that exceeds the opening,
-    and a grasp in free space 6 cm beside each box. Widths: box extents (positives), ``max_opening``.
+    grasps in free space 6 cm beside each box and 3 cm above its top, and one 2.5 cm beside its
+    x face just above the table. Widths: box extents (positives), ``max_opening``.
     """
     rows: list[tuple] = []  # (position, R, width, k, success)
     for k, box in enumerate(boxes):
@@ -377,6 +378,10 @@ def box_face_grasps(boxes: Sequence[BoxSpec], *, max_opening: float = 0.08, top_
         if negatives:
             away = np.array([box.center_xy[0], box.center_xy[1], 0.03]) + 0.06 * (ex if a < 0.1 else ey)
             rows.append((away, frame_from_axes(down, ey), max_opening, -1, False))
+            above = np.array([box.center_xy[0], box.center_xy[1], c + 0.03])  # closes on air above the top
+            rows.append((above, frame_from_axes(down, closing), max_opening, -1, False))
+            beside = np.array([box.center_xy[0], box.center_xy[1], 0.015]) + (a / 2 + 0.025) * ex  # on the table
+            rows.append((beside, frame_from_axes(down, ey), max_opening, -1, False))
     if not rows:
         return GraspTable.empty()
     pos = np.array([r[0] for r in rows])

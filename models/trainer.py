@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -149,7 +150,17 @@ def resolve_device(name: str) -> torch.device:
     return dev
 
 
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
+    return tuple(sorted(_collect_versions().items()))
+
+
 def versions() -> dict[str, str]:
+    """Python / torch / numpy / graspfactory versions and the git revision (cached per process)."""
+    return dict(_versions())
+
+
+def _collect_versions() -> dict[str, str]:
     out = {"python": platform.python_version(), "torch": str(torch.__version__), "numpy": str(np.__version__)}
     try:
         from importlib.metadata import version

@@ -61,5 +61,12 @@ camera:
 tsdf: {resolution: 80, truncation_voxels: 4}     # 0.6 m / 80 = 7.5 mm voxels, as VGN
 cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 20000}
 
-# gripper: franka                    # added by the integrator once labelers land
-# labels: {grasps: {sampler: {type: grid}}, suction: {points: 1024}, graspness: true}
+gripper: franka
+labels:
+  grasps:
+    sampler: {type: grid}                                  # GraspNet-style views × angles × depths
+    collision: true
+    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
+    physics: false                                         # analytic labels only, as GraspNet-1Billion
+  suction: {points: 1024, cup: {radius: 0.01}}
+  graspness: true

@@ -46,5 +46,12 @@ camera:
 tsdf: {resolution: 40, truncation_voxels: 4}
 cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 4096}
 
-# gripper: franka            # added by the integrator once labelers land
-# labels: {grasps: {...}}
+gripper: franka                # Franka Panda hand: 0.08 m opening, 0.05 m fingers (docs/LABELERS.md)
+labels:
+  grasps:
+    sampler: {type: surface_normal, points: 40, yaws: 6}   # VGN-style candidates on the true meshes
+    collision: true
+    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
+    physics: {lift: 0.1, shake: false}
+  suction: {points: 512, cup: {radius: 0.01}}
+  graspness: true

@@ -44,5 +44,12 @@ camera:
 tsdf: {resolution: 40, truncation_voxels: 4}
 cloud: {view_voxel: 0.004, fused_voxel: 0.002, normal_radius: 0.01, max_points: 20000}
 
-# gripper: franka                    # added by the integrator once labelers land
-# labels: {grasps: {sampler: {type: antipodal, pairs: 2000}, physics: {lift: 0.1, shake: true}}}
+gripper: franka
+labels:
+  grasps:
+    sampler: {type: antipodal, pairs: 500}                 # ACRONYM-like: many grasps per object
+    collision: true
+    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
+    physics: {lift: 0.1, shake: true}
+  suction: {points: 512, cup: {radius: 0.01}}
+  graspness: false

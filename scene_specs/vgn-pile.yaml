@@ -53,5 +53,12 @@ camera:
 tsdf: {resolution: 40, truncation_voxels: 4}
 cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 20000}
 
-# gripper: franka                    # added by the integrator once labelers land
-# labels: {grasps: {sampler: {type: surface_normal, points: 120, yaws: 6}}}
+gripper: franka
+labels:
+  grasps:
+    sampler: {type: surface_normal, points: 120, yaws: 6}  # VGN's recipe: 120 points × 6 yaws per scene
+    collision: true
+    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
+    physics: {lift: 0.1, shake: false}
+  suction: {points: 1024, cup: {radius: 0.01}}
+  graspness: true

@@ -189,7 +189,7 @@ def run(states: list, *, loop_scenes: int = 1, physics_loop_trials: int = 10) ->
         acc["coll_n"].append(len(c))
         free = np.flatnonzero(~hit)
         # contacts + force closure on *every* candidate (as a grid labeler would), to measure its rate
-        def fc_all(pos, R):
+        def fc_all(pos, R, geom=geom):
             fc = finger_contacts(geom, g, pos, R)
             return min_mu_over_list(np.where(fc.valid, min_friction(fc.points, fc.normals), np.inf), mus)
         tf, _ = _timeit(fc_all, c.position, c.R)

@@ -64,7 +64,7 @@ def write_converted(url: str | Path, records: Iterable[SceneRecord], *, library:
     url = str(url)
     local = _is_local(url)
     final = Path(url.removeprefix("file://")) if local else None
-    if final is not None and final.exists() and not overwrite:
+    if final is not None and final.exists() and not overwrite and (final.is_file() or any(final.iterdir())):
         raise FileExistsError(f"{final}: exists; pass --overwrite to replace it")
     target = str(final.with_name(f"{final.name}.tmp-{uuid.uuid4().hex[:8]}")) if final is not None else url
     try:

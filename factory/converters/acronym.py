@@ -120,6 +120,30 @@ def read_acronym_h5(path: Path) -> AcronymObject:
         )
 
 
+def read_acronym_json(path: Path) -> AcronymObject:
+    """The JSON variant of a grasp file (``acronym_tools.load_grasps``): ``transforms``,
+    ``quality_flex_object_in_gripper``, ``object`` (mesh path), ``object_scale``."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConversionError(path, "", "file not found") from None
+    except Exception as e:
+        raise ConversionError(path, "", f"not valid JSON ({e})") from None
+    for key in ("transforms", "quality_flex_object_in_gripper", "object", "object_scale"):
+        if key not in d:
+            raise ConversionError(path, key, "missing")
+    T = check_array(path, "transforms", np.asarray(d["transforms"], dtype=np.float64), shape=(None, 4, 4), finite=True)
+    ok = check_array(path, "quality_flex_object_in_gripper", np.asarray(d["quality_flex_object_in_gripper"]),
+                     shape=(len(T),), kind="n")
+    if not isinstance(d["object"], str) or not d["object"]:
+        raise ConversionError(path, "object", f"expected a mesh path string, got {d['object']!r}")
+    scale = float(d["object_scale"])
+    if not scale > 0:
+        raise ConversionError(path, "object_scale", f"must be > 0, got {scale}")
+    return AcronymObject(path=path, T_mesh_hand=T, success=ok != 0, mesh_file=d["object"], scale=scale)
+
+
 def write_acronym_h5(path: Path, obj: AcronymObject) -> None:
     """Write one grasp file in ACRONYM's layout (dtypes as in the released files)."""
     import h5py
@@ -230,15 +254,16 @@ def _splits(grasps_dir: Path) -> dict[str, str]:
 
 def read_acronym(grasps_dir: Path, meshes_dir: Path, *, contacts: bool = True, bad_mesh: str = "error"
                  ) -> tuple[list[ObjectAsset], list[GraspTable]]:
-    """All ``*.h5`` in ``grasps_dir`` (sorted) → assets and their object-frame grasp tables (same order)."""
+    """All ``*.h5`` (and JSON-variant ``*.json``) in ``grasps_dir``, sorted by name → assets and their
+    object-frame grasp tables (same order)."""
     grasps_dir, meshes_dir = Path(grasps_dir), Path(meshes_dir)
-    files = sorted(grasps_dir.glob("*.h5"))
+    files = sorted([*grasps_dir.glob("*.h5"), *grasps_dir.glob("*.json")], key=lambda p: p.name)
     if not files:
-        raise ConversionError(grasps_dir, "", "no *.h5 grasp files found")
+        raise ConversionError(grasps_dir, "", "no *.h5 (or *.json) grasp files found")
     splits = _splits(grasps_dir)
     assets, tables = [], []
     for p in files:
-        obj = read_acronym_h5(p)
+        obj = read_acronym_h5(p) if p.suffix == ".h5" else read_acronym_json(p)
         a, g = object_to_asset_and_grasps(obj, meshes_dir, contacts=contacts, split=splits.get(p.stem, "train"),
                                           bad_mesh=bad_mesh)
         assets.append(a)

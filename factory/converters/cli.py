@@ -79,9 +79,13 @@ def register(subparsers: Any) -> None:
     g.add_argument("--no-suction", action="store_true")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--bad-mesh", choices=("error", "hull"), default="error")
+    g.add_argument("--fuse-spec", type=Path, default=None,
+                   help="scene-spec YAML whose tsdf/cloud settings fuse the views into a TSDF and clouds (default: none)")
     common(g)
     v = cs.add_parser("vgn", help="VGN / GIGA raw data (setup.json, grasps.csv, scenes/*.npz)")
     v.add_argument("--root", required=True, type=Path)
+    v.add_argument("--fuse-spec", type=Path, default=None,
+                   help="scene-spec YAML for the TSDF and clouds, e.g. scene_specs/vgn-pile.yaml (default: none)")
     common(v)
     c = cs.add_parser("contact-graspnet", help="Contact-GraspNet scene_contacts/*.npz + meshes")
     c.add_argument("--root", required=True, type=Path)
@@ -128,9 +132,10 @@ def run_convert(args: argparse.Namespace) -> int:
             m = convert.convert_graspnet(args.root, args.out, scenes=args.scenes, camera=args.camera, views=args.views,
                                          fric_max=args.fric_max, keep=args.keep, grasp_source=args.grasp_source,
                                          max_grasps_per_object=args.max_grasps_per_object, suction=not args.no_suction,
-                                         seed=args.seed, bad_mesh=args.bad_mesh, overwrite=args.overwrite)
+                                         seed=args.seed, bad_mesh=args.bad_mesh, overwrite=args.overwrite,
+                                         fuse_spec=args.fuse_spec)
         elif args.format == "vgn":
-            m = convert.convert_vgn(args.root, args.out, overwrite=args.overwrite)
+            m = convert.convert_vgn(args.root, args.out, overwrite=args.overwrite, fuse_spec=args.fuse_spec)
         else:
             m = convert.convert_contact_graspnet(args.root, args.meshes, args.out, overwrite=args.overwrite)
     except (ConversionError, FileExistsError, StoreError) as e:

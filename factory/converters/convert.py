@@ -6,19 +6,52 @@ existing output untouched (``overwrite`` replaces it only once the new output is
 
 from __future__ import annotations
 
+import json
 import logging
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from factory.converters import acronym, contact_graspnet, frames, graspnet, vgn
 from factory.converters._common import atomic_dir, unique_assets
 from factory.converters._store import converter_spec, write_converted
+from factory.payloads import SceneRecord
 
 log = logging.getLogger(__name__)
 
 EXPORT_FORMATS = ("vgn", "graspnet", "contact-graspnet", "acronym")
+
+#: Terms of the public datasets (docs/CONVERTERS.md), written next to exports of data converted from them.
+LICENCES = {
+    "acronym": "ACRONYM data: CC BY-NC 4.0 (non-commercial); meshes from ShapeNetSem under its own terms",
+    "graspnet": "GraspNet-1Billion (and SuctionNet) data: non-commercial use only",
+    "vgn": "VGN / GIGA data archives: no stated licence (code BSD-3-Clause / MIT)",
+    "contact-graspnet": "Contact-GraspNet scenes: derived from ACRONYM (CC BY-NC 4.0); CGN code NVIDIA non-commercial",
+}
 IMPORT_FORMATS = ("acronym", "graspnet", "vgn", "contact-graspnet")
+
+
+def _load_spec(path: Path | None):  # noqa: ANN202
+    if path is None:
+        return None
+    from factory.spec import load_spec
+
+    return load_spec(path)
+
+
+def fused(records: Iterable[SceneRecord], spec) -> Iterator[SceneRecord]:  # noqa: ANN001
+    """Records with the TSDF and clouds computed by the factory's fusion stage (``factory.fusion.fuse``) from
+    their depth views, using ``spec``'s ``tsdf`` / ``cloud`` settings (e.g. ``scene_specs/vgn-pile.yaml`` for
+    VGN data: 40³ over the 0.3 m task cube). Records without views pass through unchanged."""
+    import dataclasses
+
+    from factory.fusion import fuse
+
+    for r in records:
+        if r.views.num_views:
+            grid, cloud, per_view = fuse(spec, r.scene, r.views)
+            r = dataclasses.replace(r, tsdf=grid, cloud=cloud, view_clouds=per_view)
+        yield r
 
 
 def convert_acronym(grasps_dir: Path, meshes_dir: Path, out: str | Path, *, scenes: int | None = None,
@@ -50,9 +83,11 @@ def convert_graspnet(root: Path, out: str | Path, *, scenes: Sequence[int] | Non
                      views: Sequence[int] | None = None, fric_max: float = 0.4, keep: str = "positive",
                      grasp_source: str = "auto", max_grasps_per_object: int | None = None, suction: bool = True,
                      seed: int = 0, bad_mesh: str = "error", overwrite: bool = False, shard_size: int = 2,
-                     command: Sequence[str] | None = None) -> dict[str, Any]:
-    """GraspNet-1Billion (+ SuctionNet labels) → one scene per (scene, camera); streamed shard by shard."""
+                     fuse_spec: Path | None = None, command: Sequence[str] | None = None) -> dict[str, Any]:
+    """GraspNet-1Billion (+ SuctionNet labels) → one scene per (scene, camera); streamed shard by shard.
+    ``fuse_spec``: a scene-spec YAML whose tsdf / cloud settings fuse the views (default: no TSDF, no clouds)."""
     root = Path(root)
+    fspec = _load_spec(fuse_spec)
     scene_list = list(graspnet.available_scenes(root) if scenes is None else scenes)
     have = set(graspnet.available_scenes(root))
     missing = [s for s in scene_list if s not in have]
@@ -63,21 +98,29 @@ def convert_graspnet(root: Path, out: str | Path, *, scenes: Sequence[int] | Non
     spec = converter_spec("graspnet", {"root": root.resolve(), "camera": camera, "scene_ids": scene_list,
                                        "views": list(views) if views is not None else None, "fric_max": fric_max,
                                        "keep": keep, "grasp_source": grasp_source,
-                                       "max_grasps_per_object": max_grasps_per_object, "suction": suction},
+                                       "max_grasps_per_object": max_grasps_per_object, "suction": suction,
+                                       "fuse_spec": str(fuse_spec) if fuse_spec else None},
                           len(scene_list), shard_size, seed)
     records = graspnet.import_graspnet(root, scenes=scene_list, camera=camera, views=views, fric_max=fric_max, keep=keep,
                                        grasp_source=grasp_source, max_grasps_per_object=max_grasps_per_object,
                                        suction=suction, seed=seed, models=models)
+    if fspec is not None:
+        records = fused(records, fspec)
     return write_converted(out, records, library=[models[i][0] for i in ids], num_scenes=len(scene_list),
                            spec_dict=spec, overwrite=overwrite, shard_size=shard_size, command=command)
 
 
 def convert_vgn(root: Path, out: str | Path, *, overwrite: bool = False, shard_size: int = 64,
-                command: Sequence[str] | None = None) -> dict[str, Any]:
-    """VGN / GIGA raw data → one scene per ``scenes/*.npz``."""
+                fuse_spec: Path | None = None, command: Sequence[str] | None = None) -> dict[str, Any]:
+    """VGN / GIGA raw data → one scene per ``scenes/*.npz``; ``fuse_spec`` as in :func:`convert_graspnet`
+    (``scene_specs/vgn-pile.yaml`` gives VGN's 40³ TSDF of the task cube)."""
+    fspec = _load_spec(fuse_spec)
     records = vgn.import_vgn(Path(root))
     files = sorted(p.stem for p in (Path(root) / "scenes").glob("*.npz"))
-    spec = converter_spec("vgn", {"root": Path(root).resolve(), "scene_ids": files}, len(records), shard_size)
+    spec = converter_spec("vgn", {"root": Path(root).resolve(), "scene_ids": files,
+                                  "fuse_spec": str(fuse_spec) if fuse_spec else None}, len(records), shard_size)
+    if fspec is not None:
+        records = list(fused(records, fspec))
     return write_converted(out, records, library=[], num_scenes=len(records), spec_dict=spec, overwrite=overwrite,
                            shard_size=shard_size, command=command)
 
@@ -115,4 +158,8 @@ def export_dataset(fmt: str, dataset: str | Path, out_dir: Path, *, overwrite: b
             info["files"] = len(contact_graspnet.export_contact_graspnet(records, tmp))
         else:
             info["files"] = len(acronym.export_acronym(records, tmp))
+        note = {"exported_by": "graspfactory", "format": fmt, "dataset": str(dataset), "spec_hash": ds.spec_hash,
+                "converted_from": conv or None, "terms": LICENCES.get(conv.get("format", ""), "made by graspfactory"),
+                **{k: v for k, v in info.items() if k != "format"}}
+        (tmp / "graspfactory_export.json").write_text(json.dumps(note, indent=2, default=str))
     return info

@@ -40,10 +40,12 @@ def _import_mujoco():
 
 
 def _gl_context(width: int, height: int):
-    """The process-wide GL context (EGL, or OSMesa when EGL cannot start)."""
-    key = "ctx"
-    ctx = _GL.get(key)
-    if ctx is not None and _GL["size"][0] >= width and _GL["size"][1] >= height:
+    """The process-wide GL context (EGL, or OSMesa when EGL cannot start), created once.
+
+    MuJoCo renders into its own offscreen framebuffer (sized by the model's ``offwidth`` /
+    ``offheight``), so one context serves every image size."""
+    ctx = _GL.get("ctx")
+    if ctx is not None:
         return ctx
     _import_mujoco()
     errors = []
@@ -57,10 +59,9 @@ def _gl_context(width: int, height: int):
                 from mujoco.osmesa import GLContext  # type: ignore
             else:
                 from mujoco.glfw import GLContext  # type: ignore
-            w, h = max(width, _GL.get("size", (0, 0))[0]), max(height, _GL.get("size", (0, 0))[1])
-            ctx = GLContext(w, h)
+            ctx = GLContext(max(int(width), 640), max(int(height), 480))
             ctx.make_current()
-            _GL.update(ctx=ctx, size=(w, h), backend=name)
+            _GL.update(ctx=ctx, backend=name)
             return ctx
         except Exception as e:  # noqa: BLE001 - try the next back end
             errors.append(f"{name}: {type(e).__name__}: {e}")
@@ -175,26 +176,29 @@ class MujocoRenderer:
         mj.mjr_readPixels(self._rgb_buf if masks else None, self._depth_buf, self._rect, self._ctx)
         near = m.vis.map.znear * m.stat.extent
         far = m.vis.map.zfar * m.stat.extent
-        raw = self._depth_buf[::-1].astype(np.float64)
-        # same linearisation as mujoco.Renderer (ZEROFAR depth map)
-        c = -0.5 * (-(far + near) / (far - near)) - 0.5
-        dco = -0.5 * (-(2.0 * far * near) / (far - near))
-        with np.errstate(divide="ignore"):
-            z = dco / (raw + c)
-        depth = z.astype(np.float32)
-        depth[~np.isfinite(depth) | (depth >= far * (1.0 - 1e-5)) | (depth <= 0)] = 0.0
+        raw = self._depth_buf[::-1]
+        # same linearisation as mujoco.Renderer (ZEROFAR depth map); float32 is exact to ~1e-7 m here
+        c = np.float32(-0.5 * (-(far + near) / (far - near)) - 0.5)
+        dco = np.float32(-0.5 * (-(2.0 * far * near) / (far - near)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = dco / (raw + c)
+        depth[~np.isfinite(depth) | (depth >= np.float32(far * (1.0 - 1e-5))) | (depth <= 0)] = 0.0
         mask = None
         if masks:
-            seg = self._rgb_buf[::-1].astype(np.int32)
-            segimg = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)
-            lut = np.full(scn.ngeom + 2, -2, dtype=np.int16)
+            rgbf = self._rgb_buf[::-1]
+            ng = scn.ngeom
+            if ng + 2 < 65536:  # ids fit the red and green channels
+                segimg = (rgbf[..., 1].astype(np.uint16) << 8) | rgbf[..., 0]
+            else:  # pragma: no cover - huge scenes
+                segimg = rgbf[..., 0].astype(np.int64) | (rgbf[..., 1].astype(np.int64) << 8) | (rgbf[..., 2].astype(np.int64) << 16)
+            lut = np.full(ng + 2, -2, dtype=np.int16)
             geom_type = int(mj.mjtObj.mjOBJ_GEOM)
-            for i in range(scn.ngeom):
+            for i in range(ng):
                 g = scn.geoms[i]
                 if g.segid >= 0 and g.objtype == geom_type and g.objid >= 0:
                     k = int(sm.geom_object[g.objid])
                     lut[g.segid + 1] = k if k >= -1 else -2
-            mask = lut[np.clip(segimg, 0, len(lut) - 1)]
+            mask = lut[np.minimum(segimg, ng + 1)]
             mask[depth == 0] = -2
         image = None
         if rgb:

@@ -49,9 +49,10 @@ def raycasting_scene(state: SceneState):
 
 
 def render_open3d(state: SceneState, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int,
-                  znear: float, zfar: float, *, rgb: bool = False, masks: bool = True, nthreads: int = 0):
+                  znear: float, zfar: float, *, rgb: bool = False, masks: bool = True, nthreads: int = 1):
     """Depth (V, H, W) float32 z-depth m (0 = no return or outside [znear, zfar]), masks (V, H, W) int16,
-    and RGB (V, H, W, 3) uint8 shading by normal (when ``rgb``) of a settled scene."""
+    and RGB (V, H, W, 3) uint8 shading by normal (when ``rgb``) of a settled scene. ``nthreads``: Embree
+    threads (1 by default: the pipeline runs one worker per core; 0 = all hardware threads)."""
     o3d = _o3d()
     scene, lut = raycasting_scene(state)
     V = len(T_world_cam)

@@ -12,7 +12,7 @@ from factory.payloads import ObjectAsset, SceneState
 from factory.scene.mjcf import SceneModel, body_poses
 from factory.scene.settle import SceneBuildError, disable_object, outside_workspace, penetrations, settle
 
-__all__ = ["SettleParams", "Workspace", "random_rotation", "yaw_rotation", "bounding_radius", "finish_scene"]
+__all__ = ["SettleParams", "DEFAULT_SETTLE", "Workspace", "random_rotation", "yaw_rotation", "bounding_radius", "finish_scene"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,10 @@ class SettleParams:
     penetration_tol: float = 0.005
     #: the spec key prefix named in errors
     key: str = "layout.settle"
+
+
+#: the defaults of :class:`SettleParams` (module-level, so it can be a default argument)
+DEFAULT_SETTLE = SettleParams()
 
 
 @dataclass(frozen=True)

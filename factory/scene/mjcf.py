@@ -41,11 +41,13 @@ __all__ = [
 HULL_GROUP = 3
 VISUAL_GROUP = 2
 TABLE_NAME = "table"
-#: torsional (m) and rolling (m) friction of object geoms. Contacts use condim 6 so that round objects
-#: (spheres, capsules, cylinders on their side) stop rolling after a few centimetres instead of rolling
-#: out of the workspace on the frictionless-in-rolling default contact model.
+#: torsional (m) friction of object geoms (object contacts have condim 4: sliding + torsional).
 TORSIONAL_FRICTION = 0.005
-ROLLING_FRICTION = 0.003
+#: rolling friction (m) of the table. The table geom has condim 6 and MuJoCo combines two geoms with
+#: the larger condim and the element-wise larger friction, so object-table contacts resist rolling
+#: (spheres, capsules and cylinders on their side stop after a few cm instead of rolling out of the
+#: workspace) while object-object and hand-object contacts stay condim 4.
+TABLE_ROLLING_FRICTION = 0.003
 
 
 def _mujoco():
@@ -74,20 +76,20 @@ def quat_wxyz_to_mat(q: np.ndarray) -> np.ndarray:
 
 def _inertia_fields(inertia: np.ndarray) -> list[float]:
     """MuJoCo ``fullinertia`` (ixx, iyy, izz, ixy, ixz, iyz), with a floor so it stays positive definite."""
-    I = 0.5 * (np.asarray(inertia, dtype=np.float64) + np.asarray(inertia, dtype=np.float64).T)
-    w, V = np.linalg.eigh(I)
+    sym = 0.5 * (np.asarray(inertia, dtype=np.float64) + np.asarray(inertia, dtype=np.float64).T)
+    w, V = np.linalg.eigh(sym)
     floor = max(1e-12, 1e-6 * float(w.max()))
     w = np.maximum(w, floor)
-    I = (V * w) @ V.T
-    return [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    full = (V * w) @ V.T
+    return [full[0, 0], full[1, 1], full[2, 2], full[0, 1], full[0, 2], full[1, 2]]
 
 
 def scene_mjspec(
-    assets: Sequence[ObjectAsset],
+    assets: Sequence[ObjectAsset] | SceneState,
     T_world_obj: np.ndarray | None = None,
     *,
-    table_size: Sequence[float] = (0.6, 0.6),
-    table_center: Sequence[float] = (0.15, 0.15),
+    table_size: Sequence[float] | None = None,
+    table_center: Sequence[float] | None = None,
     table_friction: float | None = None,
     free: bool = True,
     collision: bool = True,
@@ -100,10 +102,12 @@ def scene_mjspec(
 ):
     """Build (not compile) a ``mujoco.MjSpec`` of a table plus objects.
 
-    assets : the objects (scene order = object index k).
+    assets : the objects (scene order = object index k), or a :class:`SceneState` (then its assets,
+        poses, table size and workspace centre are used unless given explicitly).
     T_world_obj : (K, 4, 4) initial poses (identity at the table centre when None).
+    table_size / table_center : m, the table's (x, y) extent and centre (default (0.6, 0.6) at (0.15, 0.15)).
     table_friction : sliding friction of the table; ``None`` = 0, so MuJoCo's max-combination makes
-        each object's own friction govern its contact with the table.
+        each object's own friction govern its contact with the table (see ``TABLE_ROLLING_FRICTION``).
     free : objects get free joints (physics) or are welded to the world (rendering).
     collision / visual : add the convex-hull collision geoms / a full-mesh visual geom per object.
     offscreen : (width, height) of the offscreen framebuffer for rendering.
@@ -111,6 +115,16 @@ def scene_mjspec(
     extra : callback ``extra(spec)`` adding further bodies (e.g. a gripper) before compiling.
     """
     mujoco = _mujoco()
+    if isinstance(assets, SceneState):
+        state = assets
+        assets = state.assets
+        if T_world_obj is None:
+            T_world_obj = state.T_world_obj
+        centre = 0.5 * (np.asarray(state.workspace_min) + np.asarray(state.workspace_max))
+        table_size = tuple(float(x) for x in state.table_size) if table_size is None else table_size
+        table_center = (float(centre[0]), float(centre[1])) if table_center is None else table_center
+    table_size = (0.6, 0.6) if table_size is None else table_size
+    table_center = (0.15, 0.15) if table_center is None else table_center
     K = len(assets)
     if T_world_obj is None:
         T_world_obj = np.tile(np.eye(4), (K, 1, 1))
@@ -144,7 +158,8 @@ def scene_mjspec(
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0.5 * float(table_size[0]), 0.5 * float(table_size[1]), 0.01],
         pos=[float(table_center[0]), float(table_center[1]), 0.0],
-        friction=[tf, 0.0, 0.0],
+        friction=[tf, 0.0, TABLE_ROLLING_FRICTION],
+        condim=6,
         rgba=[0.6, 0.6, 0.6, 1.0],
         group=0,
     )
@@ -174,8 +189,8 @@ def scene_mjspec(
                     name=mname,
                     type=mujoco.mjtGeom.mjGEOM_MESH,
                     meshname=mname,
-                    friction=[float(a.friction), TORSIONAL_FRICTION, ROLLING_FRICTION],
-                    condim=6,
+                    friction=[float(a.friction), TORSIONAL_FRICTION, 0.0],
+                    condim=4,
                     group=HULL_GROUP,
                     rgba=rgba,
                     contype=1,
@@ -256,10 +271,7 @@ def scene_model_from_state(state: SceneState, **kwargs) -> SceneModel:
     """Compile the model of a settled scene (objects at ``state.T_world_obj``). Keyword arguments go
     to :func:`scene_mjspec` (e.g. ``free=False, collision=False, visual=True`` for rendering,
     ``extra=add_gripper`` for grasp trials)."""
-    centre = 0.5 * (np.asarray(state.workspace_min) + np.asarray(state.workspace_max))
-    kwargs.setdefault("table_size", tuple(np.asarray(state.table_size, dtype=float)))
-    kwargs.setdefault("table_center", (float(centre[0]), float(centre[1])))
-    spec = scene_mjspec(state.assets, state.T_world_obj, **kwargs)
+    spec = scene_mjspec(state, **kwargs)
     return compile_scene(spec, len(state.assets))
 
 

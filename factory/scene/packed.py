@@ -1,5 +1,6 @@
 """Packed layout (VGN "packed"): upright objects placed one at a time at random x, y and yaw, just
-above the table; a placement that overlaps an earlier object is rejected and retried; then settle.
+above the table; a placement that overlaps an earlier object is rejected (and the object retried
+later, within a per-scene budget of placements); then settle.
 
 "Upright" means the asset's own object frame: its +z axis points up (procedural primitives are
 built with their axis along z). Overlap is tested with MuJoCo's collision of the convex hulls.
@@ -12,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from factory.payloads import ObjectAsset, SceneState
-from factory.scene.common import SettleParams, Workspace, finish_scene, yaw_rotation
+from factory.scene.common import DEFAULT_SETTLE, SettleParams, Workspace, finish_scene, yaw_rotation
 from factory.scene.mjcf import compile_scene, scene_mjspec
 from factory.scene.settle import SceneBuildError, disable_object
 
@@ -33,7 +34,7 @@ def packed_scene(
     margin: float = 0.08,
     clearance: float = 0.002,
     max_attempts: int = 12,
-    settle_params: SettleParams = SettleParams(),
+    settle_params: SettleParams = DEFAULT_SETTLE,
     key: str = "layout",
 ) -> SceneState:
     """Build a settled packed scene.
@@ -41,7 +42,8 @@ def packed_scene(
     margin : x, y positions are drawn at least ``margin`` (m) inside the workspace edges (VGN: 0.08,
         i.e. [0.08, 0.22] in a 0.3 m workspace).
     clearance : m between the object's lowest point and the table when placed (``drop_gap``).
-    max_attempts : placements tried per object before it is left out (noted in ``removed``).
+    max_attempts : placements tried per scene (VGN: 12); a placement that overlaps a placed object is
+        undone and that object retried after the others; objects still unplaced are noted in ``removed``.
     """
     import mujoco
 
@@ -59,35 +61,41 @@ def packed_scene(
     m, d = sm.model, sm.data
     placed = np.zeros(K, dtype=bool)
     notes: list[str] = []
-    for k in range(K):
+
+    def overlaps(k: int) -> bool:
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(sm.geom_object[c.geom1]), int(sm.geom_object[c.geom2])
+            if (g1 == k and g2 >= 0 and placed[g2]) or (g2 == k and g1 >= 0 and placed[g1]):
+                return True
+        return False
+
+    # VGN: at most max_attempts placements per scene; an object whose placement overlaps goes to the
+    # back of the queue (VGN would draw a new object instead), so every object gets a try first.
+    queue = list(range(K))
+    attempts = 0
+    while queue and attempts < max(1, int(max_attempts)):
+        k = queue.pop(0)
+        attempts += 1
         a = sm.qpos_adr[k]
-        ok = False
-        for _ in range(max(1, int(max_attempts))):
-            yaw = rng.uniform(0.0, 2.0 * np.pi)
-            R = yaw_rotation(yaw)
-            xy = rng.uniform(lo_xy, hi_xy)
-            z = clearance - _lowest_z(assets[k], R)
-            d.qpos[a : a + 3] = (xy[0], xy[1], z)
-            d.qpos[a + 3 : a + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-            mujoco.mj_forward(m, d)
-            hit = False
-            for i in range(d.ncon):
-                c = d.contact[i]
-                g1, g2 = int(sm.geom_object[c.geom1]), int(sm.geom_object[c.geom2])
-                if (g1 == k and g2 >= 0 and placed[g2]) or (g2 == k and g1 >= 0 and placed[g1]):
-                    hit = True
-                    break
-            if not hit:
-                ok = True
-                break
-        if ok:
-            placed[k] = True
+        yaw = rng.uniform(0.0, 2.0 * np.pi)
+        R = yaw_rotation(yaw)
+        xy = rng.uniform(lo_xy, hi_xy)
+        z = clearance - _lowest_z(assets[k], R)
+        d.qpos[a : a + 3] = (xy[0], xy[1], z)
+        d.qpos[a + 3 : a + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        mujoco.mj_forward(m, d)
+        if overlaps(k):
+            d.qpos[a : a + 3] = park[k, :3, 3]
+            d.qpos[a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
+            queue.append(k)
         else:
-            notes.append(
-                f"candidate {k} ({assets[k].asset_id}): no overlap-free upright placement in {max_attempts} attempts "
-                f"(raise {key}.max_attempts, lower {key}.margin or objects.count)"
-            )
-            disable_object(sm, k)
+            placed[k] = True
+    for k in sorted(queue):
+        notes.append(
+            f"candidate {k} ({assets[k].asset_id}): no overlap-free upright placement within {key}.max_attempts = "
+            f"{max_attempts} placements per scene (raise {key}.max_attempts, lower {key}.margin or objects.count)"
+        )
     if not placed.any():  # pragma: no cover - the first object can always be placed
         raise SceneBuildError(f"packed: no object could be placed; lower {key}.margin")
     for k in np.flatnonzero(~placed):

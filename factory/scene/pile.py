@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from factory.payloads import ObjectAsset, SceneState
-from factory.scene.common import SettleParams, Workspace, bounding_radius, finish_scene, random_rotation
+from factory.scene.common import DEFAULT_SETTLE, SettleParams, Workspace, bounding_radius, finish_scene, random_rotation
 from factory.scene.mjcf import compile_scene, scene_mjspec
 from factory.scene.settle import SceneBuildError, settle
 
@@ -71,7 +71,7 @@ def pile_scene(
     box_size: tuple[float, float] | None = (0.13, 0.13),
     box_height: float = 0.15,
     max_attempts: int = 3,
-    settle_params: SettleParams = SettleParams(),
+    settle_params: SettleParams = DEFAULT_SETTLE,
     key: str = "layout",
 ) -> SceneState:
     """Build a settled pile.

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from factory.payloads import ObjectAsset, SceneState
-from factory.scene.common import SettleParams, Workspace, finish_scene, random_rotation, yaw_rotation
+from factory.scene.common import DEFAULT_SETTLE, SettleParams, Workspace, finish_scene, random_rotation, yaw_rotation
 from factory.scene.mjcf import compile_scene, scene_mjspec
 from factory.scene.settle import SceneBuildError
 
@@ -46,7 +46,7 @@ def single_scene(
     stable_pose: bool = True,
     random_yaw: bool = True,
     clearance: float = 0.002,
-    settle_params: SettleParams = SettleParams(),
+    settle_params: SettleParams = DEFAULT_SETTLE,
     key: str = "layout",
 ) -> SceneState:
     """One object (``assets`` must hold exactly one) at ``position`` (x, y, m; default the workspace

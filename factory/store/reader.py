@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from factory.payloads import FailureRecord, SceneRecord
+from factory.payloads import FailureRecord, GraspTable, LabelSet, PointLabels, SceneRecord, SuctionTable
 from factory.store import schema as S
 from factory.store.codec import SMALL_ARRAYS, decode_scene
 from factory.store.library import StoredLibrary, decode_library
@@ -36,8 +36,8 @@ class ShardReader:
         self.group = zarr.open_group(loc.url(S.SHARDS_DIR, self.name), mode="r")
         self.has_rgb = bool(entry.get("has_rgb", False))
         self.library = library
-        self.small = {p: self.group[p][...] for p in SMALL_ARRAYS}
         self._arrays: dict[str, Any] = {}
+        self.small = self.fetch({p: Ellipsis for p in SMALL_ARRAYS})
 
     def __len__(self) -> int:
         return int(self.small["scene/index"].shape[0])
@@ -51,7 +51,7 @@ class ShardReader:
     def get(self, path: str, index: slice | int) -> np.ndarray:
         return self.fetch({path: index})[path]
 
-    def fetch(self, requests: Mapping[str, slice | int]) -> dict[str, np.ndarray]:
+    def fetch(self, requests: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """Read {path: rows} concurrently (one round trip on zarr's event loop instead of one per array)."""
         import asyncio
 
@@ -66,15 +66,33 @@ class ShardReader:
             else:
                 todo.append((path, a, index))
 
-        async def run() -> list[Any]:
-            return await asyncio.gather(*(a._async_array.getitem(index) for _, a, index in todo))
-
-        for (path, _, _), value in zip(todo, sync(run()), strict=True):
+        if not all(hasattr(a, "_async_array") for _, a, _ in todo):  # another zarr 3.x layout: one by one
+            values = [a[index] for _, a, index in todo]
+        else:
+            async def run() -> list[Any]:
+                return await asyncio.gather(*(a._async_array.getitem(index) for _, a, index in todo))
+            values = sync(run())
+        for (path, _, _), value in zip(todo, values, strict=True):
             out[path] = np.asarray(value)
         return out
 
     def record(self, s: int) -> SceneRecord:
         return decode_scene(self.fetch, self.small, s, self.library, self.has_rgb)
+
+    def label_sets(self) -> list[LabelSet]:
+        """The labels of every scene of the shard, reading only the label tables (one request per column)."""
+        names = {"grasps": GraspTable, "suction": SuctionTable, "point_labels": PointLabels}
+        got = self.fetch({f"tables/{n}/{c.name}": slice(0, int(self.small[f"tables/{n}/offsets"][-1]))
+                          for n, cls in names.items() for c in cls.columns()})
+        out = []
+        for s in range(len(self)):
+            parts = {}
+            for n, cls in names.items():
+                off = self.small[f"tables/{n}/offsets"]
+                parts[n] = cls.from_columns({c.name: got[f"tables/{n}/{c.name}"][off[s]:off[s + 1]]
+                                             for c in cls.columns()})
+            out.append(LabelSet(**parts))
+        return out
 
 
 class Dataset:
@@ -154,6 +172,17 @@ class Dataset:
     def __iter__(self) -> Iterator[SceneRecord]:
         for i in range(len(self)):
             yield self[i]
+
+    def iter_labels(self) -> Iterator[LabelSet]:
+        """The LabelSet of every stored scene, in ``ds[i]`` order, without reading views or TSDFs."""
+        for k in range(len(self.entries)):
+            yield from self.shard(k).label_sets()
+
+    def label_summary(self) -> dict[str, Any]:
+        """Counts, positive rates per labeler, analytic-vs-physics agreement and outcome counts
+        (``labelers.stats.label_summary`` over every stored scene)."""
+        from labelers.stats import label_summary
+        return label_summary(self.iter_labels())
 
     def by_scene_index(self, scene_index: int) -> SceneRecord:
         """The scene whose global index (``SceneRecord.index``) is ``scene_index``."""

@@ -5,9 +5,20 @@
    ``min_width`` < distance < ``max_opening``) whose normal faces back (n₂·(−n₁) < 0);
 3. the pair is scored by two-finger force closure with friction ``mu`` (:func:`.geometry.antipodal_quality`);
 4. ``num_approaches`` approach directions perpendicular to the closing line are tried, those from above
-   first; the first whose gripper boxes (opened by ``clearance`` per side) hold no cloud point gives the grasp;
-5. grasps are sorted by score = quality·(0.5 + 0.5·(−a_z)) (a mild preference for top-down approaches),
-   thinned by a ``nms_radius`` on the centres, and the best ``max_grasps`` are returned.
+   first; the first whose gripper boxes (opened by ``clearance`` per side) hold no cloud point and stay above
+   the table top (``table_z``, world) gives the grasp;
+5. verified grasps score 0.5 + 0.5·quality·(0.5 + 0.5·(−a_z)) (a mild preference for top-down approaches).
+
+A single view rarely sees both contact surfaces. With ``infer_unobserved`` a seed without an observed
+partner also proposes GPD-style hands: approach along the inward normal, fingertips ``grasp_depth`` past the
+surface, ``num_approaches`` closing angles; the hand is centred on the points between the fingers and
+opened to their extent + ``clearance`` per side (the reported width), kept when the boxes hold no cloud
+point and stay above the table. Their force
+closure cannot be checked, so they score 0.5·(1 − |n·x|)·(0.5 + 0.5·(−a_z)) < 0.5: always ranked below
+verified antipodal grasps.
+
+Finally the grasps are sorted by score, thinned by ``nms_radius`` on the centres, and the best
+``max_grasps`` are returned.
 """
 
 from __future__ import annotations
@@ -23,7 +34,7 @@ from models.base import GraspPredictions, InputKind, Observation, Predictions
 from models.contact_graspnet.config_util import ConfigMixin, resolve_config
 
 from .common import AnalyticBaseline
-from .geometry import antipodal_quality, collides_with_cloud, estimate_normals
+from .geometry import antipodal_quality, collides_with_cloud, estimate_normals, hand_min_z
 
 
 @dataclass(frozen=True)
@@ -39,6 +50,10 @@ class AntipodalConfig(ConfigMixin):
     clearance: float = 0.002  #: m, margin of the collision boxes
     nms_radius: float = 0.01
     max_grasps: int = 100
+    infer_unobserved: bool = True  #: GPD-style hands where the partner surface is not observed
+    grasp_depth: float = 0.02  #: m, fingertips past the surface point (inferred hands)
+    min_points_between: int = 5
+    table_z: float = 0.0  #: m, world height of the table top; no part of the hand may go below it
     seed: int = 0
 
 
@@ -82,6 +97,8 @@ class AntipodalBaseline(AnalyticBaseline):
             perp = np.linalg.norm(d - t[:, None] * x, axis=1)
             ok = (t > c.min_width) & (t < c.max_opening) & (perp < c.pair_radius) & (Nrm @ x > 0)
             if not ok.any():
+                if c.infer_unobserved:
+                    self._inferred(P, Nrm, tree, i, out_p, out_R, out_w, out_s)
                 continue
             j = np.flatnonzero(ok)[np.argmin(t[ok])]
             _, q = antipodal_quality(P[i], Nrm[i], P[j], Nrm[j], c.mu)
@@ -100,11 +117,13 @@ class AntipodalBaseline(AnalyticBaseline):
                     break
                 R = np.stack([closing, np.cross(a, closing), a], axis=1)
                 local = (near - centre) @ R
+                if hand_min_z(R, centre, width + 2 * c.clearance) < c.table_z:
+                    continue
                 if not collides_with_cloud(local, width + 2 * c.clearance):
                     out_p.append(centre)
                     out_R.append(R)
                     out_w.append(width)
-                    out_s.append(q * (0.5 + 0.5 * float(-a[2])))
+                    out_s.append(0.5 + 0.5 * q * (0.5 + 0.5 * float(-a[2])))
                     break
         if not out_p:
             return Predictions()
@@ -120,6 +139,50 @@ class AntipodalBaseline(AnalyticBaseline):
         ch = np.array(chosen)
         return Predictions(grasps=GraspPredictions(position=pos[ch], quat_xyzw=matrix_to_quat(Rs[ch]), width=w[ch],
                                                    score=s[ch]))
+
+
+def _inferred_hands(self: AntipodalBaseline, P: np.ndarray, Nrm: np.ndarray, tree: cKDTree, i: int,
+                    out_p: list, out_R: list, out_w: list, out_s: list) -> None:
+    """GPD-style hands at seed i approaching along −n (see the module docstring); appends the first
+    collision-free one."""
+    c = self.config
+    from .geometry import gripper_boxes
+
+    a = -Nrm[i]
+    if a[2] > 0.2:
+        return
+    boxes = gripper_boxes(c.max_opening)
+    fh, fc = boxes[1]  # a finger box: half extents, centre (grasp frame)
+    z_lo, z_hi = fc[2] - fh[2], fc[2] + fh[2]
+    centre0 = P[i] + (c.grasp_depth - (z_hi)) * a  # fingertips (z = z_hi) grasp_depth past the surface
+    near_idx = tree.query_ball_point(centre0, 0.2)
+    near = P[near_idx]
+    u, v = _perpendicular_basis(a)
+    for th in np.linspace(0, np.pi, c.num_approaches, endpoint=False):
+        x = np.cos(th) * u + np.sin(th) * v
+        R = np.stack([x, np.cross(a, x), a], axis=1)
+        loc = (near - centre0) @ R
+        between = (np.abs(loc[:, 1]) <= fh[1]) & (loc[:, 2] >= z_lo) & (loc[:, 2] <= z_hi) & \
+                  (np.abs(loc[:, 0]) < c.max_opening / 2)
+        if between.sum() < c.min_points_between:
+            continue
+        lo, hi = loc[between, 0].min(), loc[between, 0].max()
+        width = float(hi - lo)
+        if width + 2 * c.clearance > c.max_opening or width < c.min_width:
+            continue
+        centre = centre0 + 0.5 * (lo + hi) * x
+        if hand_min_z(R, centre, width + 2 * c.clearance) < c.table_z:
+            continue
+        if collides_with_cloud((near - centre) @ R, width + 2 * c.clearance):
+            continue
+        out_p.append(centre)
+        out_R.append(R)
+        out_w.append(min(width + 2 * c.clearance, c.max_opening))  # the extent is a lower bound: open wider
+        out_s.append(0.5 * (1.0 - abs(float(Nrm[i] @ x))) * (0.5 + 0.5 * float(-a[2])))
+        return
+
+
+AntipodalBaseline._inferred = _inferred_hands  # type: ignore[attr-defined]
 
 
 def build_antipodal(config: str | dict[str, Any] | AntipodalConfig = "lite") -> AntipodalBaseline:

@@ -1,6 +1,9 @@
 """Minimal pure geometry for the analytic baselines: normals, antipodal force closure, gripper-vs-cloud
-collision. (Helper D's ``labelers`` samplers / quality functions were not available when this was written;
-the gripper boxes come from ``labelers.gripper`` when it imports, else from the Franka numbers below.)
+collision.
+
+Force closure uses ``labelers.quality.min_friction`` (the labelers' own definition, so baseline scores
+and dataset labels agree) and the gripper boxes come from ``labelers.gripper``; both fall back to the
+small equivalent implementations here when those modules do not import.
 """
 
 from __future__ import annotations
@@ -34,6 +37,17 @@ def antipodal_quality(p1: np.ndarray, n1: np.ndarray, p2: np.ndarray, n2: np.nda
     Returns (min_mu (...) = tan of the larger cone angle — the smallest μ that closes the grasp,
     score (...) = 1 − θ_max / atan μ clipped to [0, 1], 0 when not in closure).
     """
+    try:
+        from labelers.quality import min_friction
+
+        shape = np.broadcast_shapes(np.shape(p1), np.shape(n1), np.shape(p2), np.shape(n2))[:-1]
+        P = np.stack(np.broadcast_arrays(p1, p2), axis=-2).reshape(-1, 2, 3)
+        N = np.stack(np.broadcast_arrays(n1, n2), axis=-2).reshape(-1, 2, 3)
+        m = min_friction(P, N).reshape(shape)
+        score = np.clip(1.0 - np.arctan(m) / np.arctan(mu), 0.0, 1.0)
+        return m, np.where(np.isfinite(m), score, 0.0)
+    except ImportError:
+        pass
     d = p2 - p1
     d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
     c1 = np.clip(np.sum(d * -n1, axis=-1), -1, 1)
@@ -65,3 +79,10 @@ def collides_with_cloud(points_local: np.ndarray, width: float, margin: float = 
         if np.any(np.all(np.abs(points_local - c) <= h + margin, axis=1)):
             return True
     return False
+
+
+def hand_min_z(R: np.ndarray, centre: np.ndarray, width: float) -> float:
+    """Lowest world z of the gripper boxes for a grasp (R (3, 3), centre (3,) world, opening ``width``)."""
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    zs = [((c + corners * h) @ R.T + centre)[:, 2].min() for h, c in gripper_boxes(width)]
+    return float(min(zs))

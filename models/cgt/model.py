@@ -36,7 +36,7 @@ class CGTConfig(ContactHeadConfig):
     mlp_ratio: float = 4.0
     drop_path: float = 0.0
     pool_reduce: str = "mean"  #: paper table 2: "Morton scatter-mean" (PTv3 itself uses max)
-    num_pred_points: int = 512  #: 0 = predict at every input point
+    num_pred_points: int = 0  #: 0 = predict at every input point (the paper); M > 0: at M farthest points
 
 
 CGT_PRESETS: dict[str, CGTConfig] = {
@@ -83,5 +83,6 @@ class ContactGraspTransformer(ContactModelBase):
 
 
 def build_cgt(config: str | dict[str, Any] | CGTConfig = "lite") -> ContactGraspTransformer:
-    """Registry builder: ``"lite"`` (3 stages, 2048 points) or ``"full"`` (paper table 2, 4096 points)."""
+    """Registry builder: ``"lite"`` (3 stages, 2048 points) or ``"full"`` (paper table 2, 4096 points); both
+    predict at every input point."""
     return ContactGraspTransformer(resolve_config(CGTConfig, CGT_PRESETS, config))

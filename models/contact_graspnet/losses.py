@@ -24,7 +24,7 @@ def width_loss(width_logits: torch.Tensor, width: torch.Tensor, pos: torch.Tenso
     return (per.mean(-1) * pos).sum() / pos.sum().clamp_min(1.0)
 
 
-def adds_loss(xyz: torch.Tensor, b: torch.Tensor, a: torch.Tensor, w_pred: torch.Tensor, score: torch.Tensor,
+def adds_loss(xyz: torch.Tensor, b_pred: torch.Tensor, a_pred: torch.Tensor, w_pred: torch.Tensor, score: torch.Tensor,
               b_gt: torch.Tensor, a_gt: torch.Tensor, w_gt: torch.Tensor, pos: torch.Tensor,
               depth: float = 0.0) -> torch.Tensor:
     """Symmetric ADD-S, pred → gt (CGN ``pred_grasps_adds``).
@@ -35,18 +35,20 @@ def adds_loss(xyz: torch.Tensor, b: torch.Tensor, a: torch.Tensor, w_pred: torch
     by their count. xyz, b, a, b_gt, a_gt (B, M, 3); w_pred, w_gt, pos (B, M).
     """
     B, M, _ = xyz.shape
-    Rp, tp = grasp_frames(xyz, b, a, w_pred, depth)
-    Rg, tg = grasp_frames(xyz, b_gt, a_gt, w_gt, depth)
-    pp = control_points(Rp, tp).reshape(B, M, 15)
-    g1 = control_points(Rg, tg).reshape(B, M, 15)
-    g2 = control_points(Rg, tg, symmetric=True).reshape(B, M, 15)
-    d = torch.minimum(torch.cdist(pp, g1), torch.cdist(pp, g2))  # (B, M, M)
-    big = torch.finfo(d.dtype).max
-    d = torch.where(pos.bool().unsqueeze(1), d, torch.full_like(d, big))
-    dmin = d.min(-1).values
-    has = pos.bool().any(1, keepdim=True)
-    dmin = torch.where(has, dmin, torch.zeros_like(dmin))
-    return (score * dmin * pos).sum() / pos.sum().clamp_min(1.0)
+    posb = pos.bool()
+    total = xyz.new_zeros(())
+    for b in range(B):  # only positive rows enter the sum and the min: a P × P problem per sample, P ≪ M
+        sel = torch.nonzero(posb[b]).squeeze(1)
+        if sel.numel() == 0:
+            continue
+        Rp, tp = grasp_frames(xyz[b, sel], b_pred[b, sel], a_pred[b, sel], w_pred[b, sel], depth)
+        Rg, tg = grasp_frames(xyz[b, sel], b_gt[b, sel], a_gt[b, sel], w_gt[b, sel], depth)
+        pp = control_points(Rp, tp).reshape(-1, 15)
+        g1 = control_points(Rg, tg).reshape(-1, 15)
+        g2 = control_points(Rg, tg, symmetric=True).reshape(-1, 15)
+        dmin = torch.minimum(torch.cdist(pp, g1), torch.cdist(pp, g2)).min(-1).values
+        total = total + (score[b, sel] * dmin).sum()
+    return total / pos.sum().clamp_min(1.0)
 
 
 def cosine_loss(v: torch.Tensor, v_gt: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:

@@ -249,3 +249,75 @@ def rect_predictions(rects: Rects, scores: np.ndarray) -> RectanglePredictions:
     order = np.argsort(-scores, kind="stable")
     return RectanglePredictions(center=rects.center[order], angle=rects.angle[order], width=rects.width[order],
                                 length=rects.length[order], score=scores[order])
+
+
+# ============================================================================================ rectangle metric
+
+
+def rect_corners(center: np.ndarray, angle: float, width: float, length: float) -> np.ndarray:
+    """(4, 2) corners (u, v) counter-clockwise on screen: ±width/2 along (cos θ, −sin θ), ±length/2 across."""
+    e1 = np.array([np.cos(angle), -np.sin(angle)]) * width / 2.0
+    e2 = np.array([np.sin(angle), np.cos(angle)]) * length / 2.0
+    c = np.asarray(center, np.float64)
+    return np.array([c - e1 - e2, c + e1 - e2, c + e1 + e2, c - e1 + e2])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def _area(poly: np.ndarray) -> float:
+    if len(poly) < 3:
+        return 0.0
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _clip(subject: np.ndarray, clipper: np.ndarray) -> np.ndarray:
+    """Sutherland–Hodgman: convex ``subject`` ∩ convex ``clipper`` (both (N, 2), same orientation)."""
+    sign = np.sign(_cross(clipper[1] - clipper[0], clipper[2] - clipper[1])) or 1.0
+    out = list(subject)
+    for i in range(len(clipper)):
+        a, b = clipper[i], clipper[(i + 1) % len(clipper)]
+        inp, out = out, []
+        if not inp:
+            break
+
+        def inside(p: np.ndarray, a: np.ndarray = a, b: np.ndarray = b) -> bool:
+            return sign * _cross(b - a, p - a) >= -1e-12
+
+        for j in range(len(inp)):
+            p, q = inp[j], inp[(j + 1) % len(inp)]
+            pin, qin = inside(p), inside(q)
+            if pin:
+                out.append(p)
+            if pin != qin:
+                d = q - p
+                t = _cross(b - a, a - p) / _cross(b - a, d)
+                out.append(p + t * d)
+    return np.array(out).reshape(-1, 2)
+
+
+def rect_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Exact IoU of two rectangles given as (4, 2) corner arrays (convex polygons).
+
+    GR-ConvNet rasterises both polygons on a pixel canvas (``skimage.draw.polygon``); the exact value
+    differs from that by the pixelisation only.
+    """
+    inter = _area(_clip(np.asarray(a, np.float64), np.asarray(b, np.float64)))
+    union = _area(np.asarray(a)) + _area(np.asarray(b)) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def rectangle_success(pred: Rects, gt: Rects, *, top_n: int = 1, iou_threshold: float = 0.25,
+                      max_angle: float = np.pi / 6) -> bool:
+    """The Cornell/Jacquard rectangle metric: any of the first ``top_n`` predictions has, against any
+    ground-truth rectangle, |Δθ| ≤ ``max_angle`` (wrapped to (−π/2, π/2]) and IoU > ``iou_threshold``."""
+    for i in range(min(top_n, len(pred))):
+        pc = rect_corners(pred.center[i], pred.angle[i], pred.width[i], pred.length[i])
+        for j in range(len(gt)):
+            if abs(wrap_angle(pred.angle[i] - gt.angle[j])) > max_angle:
+                continue
+            if rect_iou(pc, rect_corners(gt.center[j], gt.angle[j], gt.width[j], gt.length[j])) > iou_threshold:
+                return True
+    return False

@@ -39,10 +39,14 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int, start: torch.Tensor | 
     else:
         cur = start.to(dev).long()
     ar = torch.arange(B, device=dev)
+    buf = torch.empty_like(xyz)
+    d = torch.empty_like(dist)
     for i in range(npoint):
         out[:, i] = cur
-        d = ((xyz - xyz[ar, cur].unsqueeze(1)) ** 2).sum(-1)
-        dist = torch.minimum(dist, d)  # invalid points stay negative
+        torch.sub(xyz, xyz[ar, cur].unsqueeze(1), out=buf)
+        buf.mul_(buf)
+        torch.sum(buf, dim=-1, out=d)
+        torch.minimum(dist, d, out=dist)  # invalid points stay negative
         cur = torch.argmax(dist, dim=1)
     return out
 

@@ -1,6 +1,6 @@
 """Point Transformer V3 backbone in pure PyTorch (serialization, window attention, xCPE, grid pooling)."""
 
-from .model import CPE, CPE_KINDS, PTv3, Block, GridPooling, GridUnpooling, Level, SerializedAttention, voxelize_points
+from .model import CPE, CPE_KINDS, Block, GridPooling, GridUnpooling, Level, PTv3, SerializedAttention, voxelize_points
 from .serialization import ORDERS, curve_code, encode, hilbert_code, morton_code
 from .sparse import SubMConv3d, kernel_offsets, neighbour_map, voxelize
 

@@ -93,15 +93,19 @@ class Level:
 
 
 class DropPath(nn.Module):
+    """Stochastic depth per sample (timm's DropPath on flattened voxels)."""
+
     def __init__(self, p: float = 0.0) -> None:
         super().__init__()
         self.p = p
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, batch: torch.Tensor) -> torch.Tensor:
+        """x (V, C), batch (V,): drops the residual branch of whole samples with probability p."""
         if not self.training or self.p == 0.0:
             return x
-        keep = torch.rand(1, device=x.device) >= self.p  # one draw per call (the whole batch of voxels)
-        return x * keep.to(x.dtype) / (1.0 - self.p)
+        B = int(batch.max().item()) + 1 if batch.numel() else 1
+        keep = (torch.rand(B, device=x.device) >= self.p).to(x.dtype)[batch].unsqueeze(1)
+        return x * keep / (1.0 - self.p)
 
 
 class SerializedAttention(nn.Module):
@@ -181,8 +185,8 @@ class Block(nn.Module):
     def forward(self, lvl: Level, order: str) -> None:
         x = lvl.feat
         x = x + self.cpe(x, lvl, order)
-        x = x + self.drop(self.attn(self.norm1(x), lvl, order))
-        x = x + self.drop(self.mlp(self.norm2(x)))
+        x = x + self.drop(self.attn(self.norm1(x), lvl, order), lvl.batch)
+        x = x + self.drop(self.mlp(self.norm2(x)), lvl.batch)
         lvl.feat = x
 
 

@@ -64,6 +64,7 @@ class VGNConfig(ModelConfig):
     min_width: float = 0.01  #: m; VGN keeps widths in [1.33, 9.33] voxels of 7.5 mm
     max_width: float = 0.07  #: m
     mask: str = "surface"  #: "surface" (grasp centres near the observed surface) or "vgn"
+    min_height: float = 0.0  #: m, world z; voxel centres below (inside the table, top at z = 0) are masked
     max_predictions: int = 64
 
 
@@ -288,6 +289,9 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
         surface = (w > 0) & (np.abs(t) < 0.5)
         it = max(1, math.ceil(c.max_width / 2.0 / vs))
         keep = ndimage.binary_dilation(surface, iterations=it) if surface.any() else surface
+    R = q.shape[-1]
+    z = np.asarray(grid.origin)[2] + (np.arange(R) + 0.5) * vs
+    keep = keep & (z >= c.min_height)[None, None, :]
     q = np.where(keep, q, 0.0)
     q = np.where((width >= c.min_width / vs) & (width <= c.max_width / vs), q, 0.0)
     peaks = (q >= c.quality_threshold) & (q > 0)

@@ -154,3 +154,19 @@ def test_recheck_in_scene_against_neighbour_and_lowered_table(acronym_root: Path
     col = acronym.recheck_in_scene(st, 0, G, lower_table=0.02)
     assert col.tolist() == [False, True, True]
     assert acronym.recheck_in_scene(st, 0, G[:1], lower_table=0.0).tolist() == [False]
+
+
+def test_json_variant_equals_h5(tmp_path: Path, acronym_root: Path) -> None:
+    import json
+
+    (h5,) = [p for p in (acronym_root / "grasps").glob("*.h5") if "abc123" in p.name]
+    obj = acronym.read_acronym_h5(h5)
+    d = tmp_path / "grasps"
+    d.mkdir()
+    (d / "Box_abc123_0.001.json").write_text(json.dumps({
+        "transforms": obj.T_mesh_hand.tolist(), "quality_flex_object_in_gripper": obj.success.astype(int).tolist(),
+        "object": obj.mesh_file, "object_scale": obj.scale}))
+    (rj,) = acronym.import_acronym(d, acronym_root)
+    rh = acronym.import_acronym(acronym_root / "grasps", acronym_root)[0]
+    np.testing.assert_allclose(rj.labels.grasps.position, rh.labels.grasps.position, atol=1e-6)
+    np.testing.assert_array_equal(rj.labels.grasps.success, rh.labels.grasps.success)

@@ -123,3 +123,31 @@ def test_vgn_and_cgn_through_the_store(tmp_path: Path) -> None:
     assert run("export", "graspnet", str(tmp_path / "c.zarr"), "--out", str(tmp_path / "c_gn")) == 0
     assert run("export", "acronym", str(tmp_path / "c.zarr"), "--out", str(tmp_path / "c_acr")) == 0
     assert len(list((tmp_path / "c_acr" / "grasps").glob("*.h5"))) == 1
+
+
+def test_vgn_fused_with_the_factory_tsdf(tmp_path: Path) -> None:
+    from test_vgn import write_vgn_fixture
+
+    from factory.store import open_dataset
+
+    write_vgn_fixture(tmp_path / "vgn")
+    spec = Path(__file__).parents[2] / "scene_specs" / "vgn-pile.yaml"
+    assert run("convert", "vgn", "--root", str(tmp_path / "vgn"), "--out", str(tmp_path / "v.zarr"),
+               "--fuse-spec", str(spec)) == 0
+    r = open_dataset(str(tmp_path / "v.zarr"))[0]
+    assert r.tsdf.resolution == 40
+    np.testing.assert_allclose(r.tsdf.origin, [0, 0, -0.05], atol=1e-9)  # the VGN task cube in our world
+    assert len(r.cloud) > 0
+    # the flat depth 0.5 m below a camera at z = 0.5 is the table plane z = 0
+    np.testing.assert_allclose(r.cloud.points[:, 2], 0.0, atol=0.004)
+
+
+def test_export_records_origin_and_terms(tmp_path: Path, acronym_root: Path) -> None:
+    import json
+
+    out = tmp_path / "acr.zarr"
+    assert run("convert", "acronym", "--grasps", str(acronym_root / "grasps"), "--meshes", str(acronym_root),
+               "--out", str(out)) == 0
+    assert run("export", "graspnet", str(out), "--out", str(tmp_path / "e")) == 0
+    note = json.loads((tmp_path / "e" / "graspfactory_export.json").read_text())
+    assert note["converted_from"]["format"] == "acronym" and "CC BY-NC" in note["terms"]

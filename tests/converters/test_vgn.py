@@ -15,7 +15,7 @@ from factory.converters._common import grasp_poses
 def write_vgn_fixture(root: Path) -> None:
     """A VGN raw root written like vgn.io: one scene, one top-down view, two grasps (one per label)."""
     (root / "scenes").mkdir(parents=True)
-    K = [540.0, 0.0, 320.0, 0.0, 540.0, 240.0, 0.0, 0.0, 1.0]
+    K = [54.0, 0.0, 32.0, 0.0, 54.0, 24.0, 0.0, 0.0, 1.0]  # 64 x 48 image, VGN focal length scaled
     (root / "setup.json").write_text(json.dumps({"size": 0.3, "intrinsic": {"width": 64, "height": 48, "K": K},
                                                  "max_opening_width": 0.08, "finger_depth": 0.05}))
     # camera 0.5 m above the task-frame table centre looking down: T_cam_task
@@ -96,3 +96,27 @@ def test_fast_quaternion_matches_scipy() -> None:
     R[:4] = [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
     np.testing.assert_allclose(quat_from_rotation(R), matrix_to_quat(R), atol=1e-12)
     assert quat_from_rotation(np.zeros((0, 3, 3))).shape == (0, 4)
+
+
+def test_all_frame_maps_invert_on_random_poses() -> None:
+    """ours → theirs → ours is the identity (1e-12) for random poses, widths and depths, every format."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(7)
+    n = 500
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = Rotation.random(n, random_state=3).as_matrix()
+    T[:, :3, 3] = rng.uniform(-1, 1, (n, 3))
+    w = rng.uniform(0, 0.1, n)
+    d = rng.uniform(0.01, 0.04, n)
+    np.testing.assert_allclose(frames.panda_to_ours(frames.ours_to_panda(T)), T, atol=1e-12)
+    np.testing.assert_allclose(frames.vgn_to_ours(frames.ours_to_vgn(T)), T, atol=1e-12)
+    R, t = frames.ours_to_graspnet(T, d)
+    np.testing.assert_allclose(frames.graspnet_to_ours(R, t, d), T, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1, atol=1e-12)
+    Tg = np.tile(np.eye(4), (n, 1, 1))
+    Tg[:, :3, :3], Tg[:, :3, 3] = R, t
+    ours = frames.apply(T, frames.ours_pad_points(w))
+    np.testing.assert_allclose(frames.apply(Tg, frames.graspnet_contact_points(w, d)), ours, atol=1e-12)
+    np.testing.assert_allclose(frames.apply(frames.ours_to_vgn(T), frames.vgn_finger_points(w)), ours, atol=1e-12)
+    np.testing.assert_allclose(frames.apply(frames.ours_to_panda(T), frames.panda_pad_points(w)), ours, atol=1e-12)

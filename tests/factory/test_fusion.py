@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-
 from _b_assets import box
+
 from factory.camera import intrinsics_matrix, sample_cap_views
-from factory.fusion import fuse, fused_cloud, integrate_tsdf, view_cloud, vgn_input
+from factory.fusion import fuse, fused_cloud, integrate_tsdf, vgn_input, view_cloud
 from factory.payloads import DepthViews, SceneState
 from factory.render import render_depth, render_views
 from factory.spec import SceneSpec
@@ -115,6 +115,7 @@ def test_fuse_stage_from_a_spec_is_deterministic(scene_views):
 def test_scene_render_fuse_chain_is_deterministic():
     """Same seeds → identical poses, depth, masks, TSDF and clouds (the pipeline's 1-vs-N-worker guarantee)."""
     from _b_assets import mixed_set
+
     from factory.scene import build_scene
 
     spec = SceneSpec.from_dict({"version": 1, "name": "t", "objects": {"sources": [{"type": "primitives"}], "count": 3},

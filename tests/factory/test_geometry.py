@@ -87,6 +87,12 @@ def test_crop_and_voxel_downsampling():
     key0 = ijk[first[0]]
     sel = np.all(ijk == key0, axis=1)
     assert np.allclose(cen[0], q[sel].mean(0)) and np.flatnonzero(sel)[0] == first[0]
+    # voxels in x-major order; first[i] is the first input point of voxel i, for every voxel
+    key = (ijk[:, 0] * 100 + ijk[:, 1]) * 100 + ijk[:, 2]
+    _, first_ref = np.unique(key, return_index=True)
+    assert np.array_equal(first, first_ref)
+    means = np.array([q[key == k].mean(0) for k in np.unique(key)[:50]])
+    assert np.allclose(cen[:50], means)
 
 
 def test_subsample_indices_is_seeded():

@@ -218,18 +218,19 @@ def test_labels_stage_runs_when_spec_has_labels(tmp_path):
     assert validate(out) == []
 
 
-def _die_once(item: int, marker_dir: str) -> int:
-    """Kills its own worker process the first time it runs for an item (a crashed Ray worker)."""
-    marker = pathlib.Path(marker_dir) / f"{item}.started"
-    if not marker.exists():
-        marker.write_text("x")
-        os._exit(1)
-    return item * 10
-
-
 @pytest.mark.ray
 def test_ray_retries_tasks_whose_worker_died(ray_session, tmp_path):
     from factory.pipeline.ray_executor import RayExecutor
+
+    def die_once(item: int, marker_dir: str) -> int:  # nested: pickled by value for the workers
+        import os
+        import pathlib
+        marker = pathlib.Path(marker_dir) / f"{item}.started"
+        if not marker.exists():
+            marker.write_text("x")
+            os._exit(1)  # the worker process dies, as when it is OOM-killed
+        return item * 10
+
     ex = RayExecutor(workers=2, max_retries=2)
-    got = dict(ex.map(_die_once, [1, 2], str(tmp_path)))
+    got = dict(ex.map(die_once, [1, 2], str(tmp_path)))
     assert got == {1: 10, 2: 20}

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from _b_assets import box
+
 from factory.camera import back_project, intrinsics_matrix, look_at, transform_points
 from factory.payloads import SceneState
 from factory.render import render_depth, render_views

@@ -1,11 +1,11 @@
 """Scene building in MuJoCo: pile, packed, single; settling, removal, bounded loops, determinism (helper B)."""
 
+import mujoco
 import numpy as np
 import pytest
-
-import mujoco
 from _b_assets import box, cylinder, mixed_set, sphere
-from factory.scene import SceneBuildError, build_scene, scene_mjspec, compile_scene, scene_model_from_state
+
+from factory.scene import SceneBuildError, build_scene, compile_scene, scene_mjspec, scene_model_from_state
 from factory.scene.common import SettleParams, Workspace, finish_scene
 from factory.scene.mjcf import body_poses
 from factory.scene.packed import packed_scene
@@ -63,7 +63,7 @@ def test_pile_settles_inside_the_workspace_without_interpenetration():
     assert moved.max() < 0.01
     # the objects are on the table, not hovering
     lowest = [min((np.asarray(h[0]) @ T[:3, :3].T + T[:3, 3])[:, 2].min() for h in a.hulls)
-              for a, T in zip(state.assets, state.T_world_obj)]
+              for a, T in zip(state.assets, state.T_world_obj, strict=True)]
     assert min(lowest) < 0.003
 
 
@@ -97,6 +97,7 @@ def test_packed_rejects_overlaps_and_notes_them():
     state = packed_scene(big, rng, WS, margin=0.1, max_attempts=3)
     assert len(state.assets) < 6
     assert any("no overlap-free upright placement" in r and "layout.max_attempts" in r for r in state.removed)
+    assert len(state.assets) + len(state.removed) == 6
     assert _max_penetration(state)[0] < PEN_TOL
 
 
@@ -168,3 +169,12 @@ def test_large_piles_settle_cleanly_over_many_seeds():
         assert _inside(state)
         assert _max_penetration(state)[0] < PEN_TOL
         assert len(state.assets) + sum("left the workspace" in r or "interpenetrates" in r for r in state.removed) == len(assets)
+
+
+def test_scene_mjspec_accepts_a_scene_state():
+    rng = np.random.default_rng(3)
+    state = single_scene([box(name="s")], rng, WS)
+    sm = compile_scene(scene_mjspec(state), 1)
+    assert np.allclose(body_poses(sm), state.T_world_obj)
+    tid = mujoco.mj_name2id(sm.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
+    assert np.allclose(sm.model.geom_size[tid][:2], 0.5 * state.table_size)

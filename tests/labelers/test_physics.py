@@ -57,3 +57,12 @@ def test_trials_are_independent_and_repeatable(sim, box_scene, franka):
     c = other.run(pos, R, np.zeros(n, int))
     assert np.array_equal(a.outcome, c.outcome) and np.array_equal(a.steps, c.steps)
     assert len(set(a.outcome.tolist())) >= 2  # the batch mixes outcomes
+
+
+def test_robotiq_preset_lifts_the_box_too(box_scene):
+    from labelers.gripper import preset
+
+    g = preset("robotiq_2f85")
+    sim = GraspSimulator(box_scene, g, PhysicsSpec(lift=0.1))
+    out, width, held, _ = sim.trial(np.array([0.15, 0.15, BOX - 0.015]), TOP_DOWN, target=0)
+    assert GraspOutcome(out) == GraspOutcome.SUCCESS and width == pytest.approx(BOX, abs=5e-3)  # 100 N: soft contacts

@@ -121,3 +121,19 @@ def test_empty_scene_and_default_gripper():
     ls = run_labels(spec, None, rec, np.random.default_rng(0))  # gripper None = franka
     assert len(ls.grasps) == 0 and len(ls.point_labels) == len(rec.cloud)
     assert len(ls.suction) == len(rec.cloud) and np.all(ls.suction.score == 0)  # table points only
+
+
+def test_label_summary_counts(clutter_record, franka):
+    import json
+
+    from labelers.stats import label_summary
+
+    ls = run_labels(_spec(), franka, clutter_record, np.random.default_rng(3))
+    s = label_summary([ls, ls])
+    assert s["scenes"] == 2 and s["grasps"]["rows"] == 2 * len(ls.grasps)
+    assert s["grasps"]["success"] == 2 * int(ls.grasps.success.sum())
+    assert s["outcomes"]["NOT_RUN"] == 2 * len(ls.grasps) and s["agreement"]["trials"] == 0
+    assert s["suction"]["rows"] == 600 and s["points"]["rows"] == 2 * len(clutter_record.cloud)
+    json.dumps(s)
+    empty = label_summary([])
+    assert empty["scenes"] == 0 and empty["grasps"]["success_rate"] is None

@@ -5,12 +5,18 @@ import pytest
 
 from factory.payloads import NEVER_MU, Sampler
 from labelers.collision import finger_contacts
-from labelers.quality import (force_closure, min_friction, min_mu_loop, min_mu_over_list,
-                              wrench_closure_check)
-from labelers.samplers import (antipodal_pairs, fibonacci_views, graspnet_frames, sample_antipodal, sample_grid,
-                               sample_surface_normal, widest_run_middle)
+from labelers.quality import force_closure, min_friction, min_mu_loop, min_mu_over_list, wrench_closure_check
+from labelers.samplers import (
+    antipodal_pairs,
+    fibonacci_views,
+    graspnet_frames,
+    sample_antipodal,
+    sample_grid,
+    sample_surface_normal,
+    widest_run_middle,
+)
 from labelers.scene import SceneGeometry
-from labelers.testing import box_asset, make_state, pose, resting, sphere_asset
+from labelers.testing import box_asset, make_state, pose, sphere_asset
 
 EXTENTS = (0.045, 0.03, 0.06)
 

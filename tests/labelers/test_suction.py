@@ -27,7 +27,10 @@ def geom():
     ]))
 
 
-def _score(geom, pts, nrm, obj, cup=SuctionCupSpec()):
+CUP = SuctionCupSpec()
+
+
+def _score(geom, pts, nrm, obj, cup=CUP):
     return suction_scores(geom, np.asarray(pts, float), np.asarray(nrm, float), np.asarray(obj), cup)
 
 

@@ -91,7 +91,6 @@ def box_record(n_points: int = 2048, seed: int = 0, table_fraction: float = 0.3)
     con = grasps.contacts.reshape(-1, 3)
     d = np.linalg.norm(pts[:, None] - con[None], axis=-1).min(1)
     plab = PointLabels(graspness=np.zeros(len(pts)), contact=d < 0.005, grasp_index=np.where(d < 0.005, 0, -1))
-    v = np.array([[0.0, 0, 0], [0.1, 0.1, 0.1]])
     verts = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * BOX_HALF
     asset = ObjectAsset(asset_id="primitives/box-0000", source="primitives", mesh_hash="0", vertices=verts,
                         faces=np.zeros((0, 3), np.int32), hulls=(), scale=1.0, density=500.0, mass=0.1,
@@ -107,7 +106,6 @@ def box_record(n_points: int = 2048, seed: int = 0, table_fraction: float = 0.3)
                        depth=np.full((1, 12, 16), 0.6, np.float32), mask=np.zeros((1, 12, 16), np.int16))
     tsdf = TSDFGrid(tsdf=np.ones((4, 4, 4), np.float32), weight=np.ones((4, 4, 4), np.float32),
                     origin=np.zeros(3), voxel_size=0.075, truncation=0.03)
-    del v
     return SceneRecord(index=0, seed=seed, spec_hash="test", scene=scene, views=views, tsdf=tsdf, cloud=cloud,
                        view_clouds=cloud, labels=LabelSet(grasps=grasps, suction=box_suction(rng), point_labels=plab))
 

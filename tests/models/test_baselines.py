@@ -70,3 +70,20 @@ def test_random_is_seeded_and_valid():
     c = bl.build_random({"seed": 1}).predict(obs).grasps
     assert not np.allclose(a.position, c.position)
     assert torch.zeros(()).requires_grad is False
+
+
+def test_baselines_run_on_the_shared_synthetic_scene(box_record):
+    """One top-down view of a 5 × 3 × 6 cm box (shared fixture): no antipodal pair is observed, so the
+    grasps are GPD-style inferred hands closing across the top face, above the table, scored < 0.5."""
+    from models.baselines.geometry import hand_min_z
+
+    obs = Observation.from_record(box_record)
+    pred = bl.build_antipodal().predict(obs).grasps
+    assert len(pred) >= 1 and np.all(pred.score <= 0.5)
+    R = quat_to_matrix(pred.quat_xyzw)
+    gt = box_record.labels.grasps
+    for k in range(len(pred)):
+        assert hand_min_z(R[k], pred.position[k], float(pred.width[k])) >= 0.0
+        assert R[k, 2, 2] < -0.99  # top-down
+        assert abs(pred.width[k] - gt.width[gt.success][0]) < 0.006
+    assert len(bl.build_random().predict(obs).grasps) == 100

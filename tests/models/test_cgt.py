@@ -72,3 +72,23 @@ def test_predict():
     m = cgt_pkg.build_cgt(TINY)
     pred = m.predict(Observation.from_record(box_record(1024))).grasps
     assert len(pred) > 0 and np.all(np.diff(pred.score) <= 0)
+
+
+def test_runs_on_the_shared_synthetic_scene(tilted_record):
+    from models.data import collate as shared_collate
+
+    m = cgt_pkg.build_cgt(TINY)
+    b = shared_collate([m.make_sample(tilted_record, np.random.default_rng(i), True) for i in range(2)])
+    loss, _ = m.loss(m(b), b)
+    assert torch.isfinite(loss)
+    m.predict(Observation.from_record(tilted_record))
+
+
+def test_state_dict_round_trip_gives_identical_predictions(tmp_path):
+    m = cgt_pkg.build_cgt(TINY)
+    torch.save({"config": m.config.to_dict(), "state": m.state_dict()}, tmp_path / "m.pt")
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    m2 = cgt_pkg.build_cgt(ck["config"])
+    m2.load_state_dict(ck["state"])
+    obs = Observation.from_record(box_record(1024))
+    assert m.predict(obs).grasps == m2.predict(obs).grasps

@@ -12,12 +12,12 @@ from factory.payloads import LabelSet, PointCloud, SceneRecord
 from labelers.grasp import quat_to_matrix, rotation_distance
 from models.base import MODELS, GraspModel, GraspPredictions, Observation
 from models.contact_graspnet.geometry import (
+    _CP_BASE,
     CONTROL_POINTS,
     PANDA_BASE_DEPTH,
-    _CP_BASE,
     control_points,
-    grasp_frames,
     gram_schmidt,
+    grasp_frames,
     width_bin_values,
     width_to_bins,
 )
@@ -171,3 +171,24 @@ def test_predict_returns_sorted_world_grasps():
     assert np.all(np.diff(pred.score) <= 0)
     assert np.allclose(np.linalg.norm(pred.quat_xyzw, axis=1), 1.0, atol=1e-5)
     assert len(pred) <= m.config.max_grasps
+
+
+def test_runs_on_the_shared_synthetic_scene(tilted_record):
+    """The shared fixture (models.data.synthetic_scene, tilted camera): sample → batch → loss → predict."""
+    from models.data import collate as shared_collate
+
+    m = _model()
+    b = shared_collate([m.make_sample(tilted_record, np.random.default_rng(i), True) for i in range(2)])
+    loss, _ = m.loss(m(b), b)
+    assert torch.isfinite(loss)
+    assert isinstance(m.predict(Observation.from_record(tilted_record)).grasps, GraspPredictions)
+
+
+def test_state_dict_round_trip_gives_identical_predictions(tmp_path):
+    m = _model()
+    torch.save({"config": m.config.to_dict(), "state": m.state_dict()}, tmp_path / "m.pt")
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    m2 = cgn_pkg.build_contact_graspnet(ck["config"])
+    m2.load_state_dict(ck["state"])
+    obs = Observation.from_record(box_record(1024))
+    assert m.predict(obs).grasps == m2.predict(obs).grasps

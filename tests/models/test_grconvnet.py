@@ -115,3 +115,18 @@ def test_crop_affine_maps_image_centre_to_input_centre():
     A = crop_affine((120, 160), 0, 96, angle=0.4, zoom=1.1)
     c = A @ np.array([79.5, 59.5, 1.0])
     assert np.allclose(c, [47.5, 47.5])
+
+
+def test_rectangle_metric():
+    from models.grconvnet.image import rect_corners, rect_iou, rectangle_success
+
+    a = rect_corners([10.0, 10.0], 0.0, 4.0, 2.0)
+    assert rect_iou(a, a) == pytest.approx(1.0)
+    assert rect_iou(a, rect_corners([12.0, 10.0], 0.0, 4.0, 2.0)) == pytest.approx(1 / 3)
+    assert rect_iou(a, rect_corners([10.0, 10.0], np.pi / 2, 4.0, 2.0)) == pytest.approx(4 / 12)
+    assert rect_iou(a, rect_corners([30.0, 10.0], 0.0, 4.0, 2.0)) == 0.0
+    gt = Rects(np.array([[10.0, 10.0]]), np.array([0.0]), np.array([40.0]), np.array([20.0]))
+    ok = Rects(np.array([[12.0, 11.0]]), np.array([0.4]), np.array([36.0]), np.array([18.0]))
+    turned = Rects(np.array([[10.0, 10.0]]), np.array([0.6]), np.array([40.0]), np.array([20.0]))  # > 30°
+    flipped = Rects(np.array([[10.0, 10.0]]), np.array([np.pi - 0.1]), np.array([40.0]), np.array([20.0]))
+    assert rectangle_success(ok, gt) and not rectangle_success(turned, gt) and rectangle_success(flipped, gt)

@@ -68,3 +68,19 @@ def test_lite_model_shapes_gradients_predict(name, box_record, tilted_record):
     assert np.all(np.diff(g.score) <= 1e-6)
     if len(g):
         assert np.allclose(np.linalg.norm(g.quat_xyzw, axis=1), 1, atol=1e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_full_model_forward_at_paper_size(name):
+    """Full presets on a scene at the papers' sizes (40³ TSDF, 640 × 480 view): forward + predict run."""
+    from models.data import BoxSpec, synthetic_scene
+
+    m = build_model(name, "full").eval()
+    cloud = m.input_kind == InputKind.CLOUD
+    rec = synthetic_scene([BoxSpec()], resolution=40, image_size=(640, 480), focal=540.0, tilt=0.3 if cloud else 0.0)
+    batch = collate([m.make_sample(rec, sample_rng(0, 0, 0), False)])
+    with torch.no_grad():
+        out = m(batch)
+    assert all(torch.isfinite(v).all() for v in out.values() if isinstance(v, torch.Tensor) and v.is_floating_point())
+    assert isinstance(m.predict(Observation.from_record(rec)), Predictions)

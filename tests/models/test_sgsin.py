@@ -156,3 +156,28 @@ def test_full_config_builds():
     m = sg.build_sgsin("full")
     n = sum(p.numel() for p in m.parameters())
     assert 5e6 < n < 25e6  # GSNet-scale backbone + heads
+
+
+def test_runs_on_the_shared_synthetic_scene(tilted_record):
+    from models.data import collate as shared_collate
+
+    m = sg.build_sgsin(TINY)
+    s = m.make_sample(tilted_record, np.random.default_rng(0), True)
+    assert s["objectness"].sum() > 0
+    b = shared_collate([s, m.make_sample(tilted_record, np.random.default_rng(1), True)])
+    loss, _ = m.loss(m(b), b)
+    assert torch.isfinite(loss)
+    m.predict(Observation.from_record(tilted_record))
+
+
+def test_state_dict_round_trip_gives_identical_predictions(tmp_path):
+    m = sg.build_sgsin(TINY)
+    rec = box_record(1024)
+    m.fit_calibration_from_records([rec])
+    torch.save({"config": m.config.to_dict(), "state": m.state_dict()}, tmp_path / "m.pt")
+    ck = torch.load(tmp_path / "m.pt", weights_only=True)
+    m2 = sg.build_sgsin(ck["config"])
+    m2.load_state_dict(ck["state"])
+    obs = Observation.from_record(rec)
+    a, b = m.predict(obs), m2.predict(obs)
+    assert a.grasps == b.grasps and a.suction == b.suction and a.chosen_effector == b.chosen_effector

@@ -139,3 +139,21 @@ def test_our_symmetry_is_vgns_symmetry_in_its_frame():
     Rz_pi = np.diag([-1.0, -1.0, 1.0])  # VGN's second target: the TCP turned by π about its z
     assert np.allclose(a[:, :3, :3] @ Rz_pi, b[:, :3, :3], atol=1e-9)
     assert np.allclose(a[:, :3, 3], b[:, :3, 3])
+
+
+@pytest.mark.slow
+def test_learns_to_find_grasps_on_unseen_scenes(tmp_path):
+    """VGN lite trained for 600 steps on 32 synthetic scenes: on 8 unseen scenes, the best prediction lies
+    within 2 cm of a true positive grasp in at least half of them (measured 6/8). A few minutes on 1 core."""
+    from models.data import synthetic_records
+    from models.trainer import load_model, train
+
+    recs = synthetic_records(40, seed=11)
+    train("vgn", recs[:32], tmp_path / "run", steps=600, progress=False)
+    m, _ = load_model(tmp_path / "run")
+    hits = []
+    for r in recs[32:]:
+        p, g = m.predict(Observation.from_record(r)).grasps, r.labels.grasps
+        pos = g.position[g.success]
+        hits.append(len(p) > 0 and np.linalg.norm(pos - p.position[0], axis=1).min() < 0.02)
+    assert np.mean(hits) >= 0.5, hits
