@@ -129,6 +129,8 @@ def evaluate_candidates(ctx: LabelContext, spec: GraspLabelsSpec, c: Candidates)
         ran[run] = True
         closed = (res.outcome != GraspOutcome.COLLIDES_ON_APPROACH) & (res.outcome != GraspOutcome.NO_CONTACT)
         width[run[closed]] = res.width[closed]
+    # measured pad gaps can dip a hair below 0 (soft contacts) or above the opening; the column is [0, max]
+    width = np.clip(width, 0.0, g.max_opening)
     success = ~col & np.where(ran, outcome == GraspOutcome.SUCCESS, fc_ok)
     return GraspTable(position=c.position, quat_xyzw=matrix_to_quat(c.R), width=width, object_index=obj,
                       collision=col, min_mu=min_mu, physics=outcome, sampler=np.full(N, c.sampler, np.uint8),

@@ -76,6 +76,21 @@ def test_quickstart_end_to_end_serial(quick_run):
     assert np.array_equal(inst.vertices, a.vertices) and np.isclose(inst.mass, a.mass)
 
 
+def test_quickstart_labels_have_positives_and_negatives_on_every_scene(quick_run):
+    spec, out, _ = quick_run
+    assert spec.labels is not None, "the shipped quickstart spec must have a labels section"
+    ds = open_dataset(out)
+    assert len(ds) == 3
+    for r in ds:
+        g, su, pl = r.labels.grasps, r.labels.suction, r.labels.point_labels
+        assert g.success.any() and (~g.success).any(), f"scene {r.index}: needs positive and negative grasps"
+        assert g.collision.any() and (~g.collision).any()
+        assert len(su) > 0 and (su.score > 0.5).any() and (su.score < 0.5).any()
+        assert len(pl) == len(r.cloud) and np.all((pl.graspness >= 0) & (pl.graspness <= 1))
+        held = g.physics == 1
+        assert np.array_equal(g.success, held), "quickstart runs physics: success is the trial outcome"
+
+
 def test_rerun_resumes_and_changed_spec_refuses(quick_run, tmp_path):
     spec, out, _ = quick_run
     res = generate(spec, out, progress=False)

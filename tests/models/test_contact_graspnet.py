@@ -36,7 +36,7 @@ def test_registered_and_protocol():
     full = cgn_pkg.build_contact_graspnet("full")
     n = sum(p.numel() for p in full.parameters())
     assert 2.2e6 < n < 2.45e6  # models.md §3: ≈ 2.31 M
-    with pytest.raises(ValueError, match="unknown config keys"):
+    with pytest.raises(ValueError, match="unknown config key"):
         cgn_pkg.build_contact_graspnet({"nope": 1})
 
 
