@@ -70,8 +70,8 @@ class ContactGraspTransformer(ContactModelBase):
     def backbone_features(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         B, N, _ = points.shape
         grid, batch, coord, inv = voxelize_points(points, self.config.grid_size)
-        off = (points.reshape(-1, 3) - coord[inv]) / self.config.grid_size
-        fv = self.backbone(coord, grid, coord, batch)[inv]
+        off = (points.reshape(-1, 3) - coord.index_select(0, inv)) / self.config.grid_size
+        fv = self.backbone(coord, grid, coord, batch).index_select(0, inv)
         f = (fv + self.point_mlp(torch.cat([fv, off], -1))).reshape(B, N, -1)
         M = self.config.num_pred_points
         if M and M < N:

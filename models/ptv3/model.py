@@ -223,7 +223,7 @@ class GridUnpooling(nn.Module):
         self.proj_skip = nn.Sequential(nn.Linear(cskip, cout), _bn_act(cout))
 
     def forward(self, coarse: Level, fine: Level, inv: torch.Tensor) -> Level:
-        return Level(self.proj(coarse.feat)[inv] + self.proj_skip(fine.feat), fine.grid, fine.coord, fine.batch,
+        return Level(self.proj(coarse.feat).index_select(0, inv) + self.proj_skip(fine.feat), fine.grid, fine.coord, fine.batch,
                      fine.cache)
 
 

@@ -61,8 +61,9 @@ class SubMConv3d(nn.Module):
         """feats (V, C_in), nbr (V, k³) from :func:`neighbour_map` → (V, C_out)."""
         V, C = feats.shape
         padded = torch.cat([feats, feats.new_zeros(1, C)], 0)
-        g = padded[torch.where(nbr < 0, torch.full_like(nbr, V), nbr)]  # (V, k³, C_in)
-        out = g.reshape(V, -1) @ self.weight.reshape(-1, self.weight.shape[-1])
+        flat = torch.where(nbr < 0, torch.full_like(nbr, V), nbr).reshape(-1)
+        g = padded.index_select(0, flat).reshape(V, -1)  # (V, k³·C_in); index_select beats advanced indexing
+        out = g @ self.weight.reshape(-1, self.weight.shape[-1])
         return out + self.bias if self.bias is not None else out
 
 

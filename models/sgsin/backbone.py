@@ -159,7 +159,7 @@ class SparseResUNetPCA(nn.Module):
         x = levels[-1].feat
         for j in range(len(self.up)):
             fine = levels[len(levels) - 2 - j]
-            x = self.up[j](torch.cat([x[invs[len(invs) - 1 - j]], fine.feat], -1))
+            x = self.up[j](torch.cat([x.index_select(0, invs[len(invs) - 1 - j]), fine.feat], -1))
             x = self.dec[j](x, fine)
             key = str(len(levels) - 2 - j)
             if key in self.dec_attn:

@@ -7,7 +7,8 @@ in the view frame → angle × depth scores and widths (12 × 4) → grasps in t
 (object ∧ seal·wrench·flatness > T_s, FPS) with directions from local PCA normals; the gripper-selection
 policy with quantile-transform calibration (:mod:`.policy`).
 
-Training uses teacher forcing: ``make_sample`` chooses the grasp seeds from the labels (object ∧
+Training samples are turned by a random angle about the vertical (``augment_rotation``; labels turned
+with the cloud before the targets are computed). Training uses teacher forcing: ``make_sample`` chooses the grasp seeds from the labels (object ∧
 graspness > T_g, FPS) and each seed's view (its best target view), as GSNet does with its labelled
 views; at test time both come from the network's own predictions.
 """
@@ -34,7 +35,7 @@ from models.ptv3 import voxelize_points
 
 from .backbone import SparseResUNetPCA
 from .policy import calibrate_grasp_affordance, fit_quantiles, select_effector
-from .targets import anchor_grasps, point_targets, seed_targets
+from .targets import anchor_grasps, point_targets, rotate_record_z, seed_targets
 from .views import fibonacci_views, view_frames
 
 
@@ -77,6 +78,7 @@ class SGSINConfig(ConfigMixin):
     alpha: float = 1.0
     beta: float = 1.0
     max_grasps: int = 100
+    augment_rotation: bool = True  #: random turn about the vertical through the cloud centre (train only)
     seed: int = 0
     calibration_quantiles: int = 1000
 
@@ -172,6 +174,9 @@ class SGSIN(nn.Module):
         per seed seed_idx (M,) int64, view_idx (M,) int64, view_target (M, V), score_target (M, A, D),
         width_target (M, A, D) m."""
         c = self.config
+        if train and c.augment_rotation and len(record.cloud):
+            ctr = np.asarray(record.cloud.points, np.float64).mean(0)
+            record = rotate_record_z(record, float(rng.uniform(0.0, 2.0 * math.pi)), ctr)
         idx = sample_indices(len(record.cloud), c.num_points, rng)
         pts = np.asarray(record.cloud.points, np.float64)[idx]
         anchors = anchor_grasps(pts, record, num_angles=c.num_angles, num_depths=c.num_depths, depth_step=c.depth_step,
@@ -197,8 +202,8 @@ class SGSIN(nn.Module):
         grid, batch, coord, inv = voxelize_points(x, self.config.grid_size)
         v = self.backbone(coord, grid, coord, batch)
         off = (x.reshape(-1, 3) - coord[inv]) / self.config.grid_size
-        hid = self.point_in_feat(v)[inv] + self.point_in_off(off)
-        return (v[inv] + self.point_mlp(hid)).reshape(B, N, -1)
+        hid = self.point_in_feat(v).index_select(0, inv) + self.point_in_off(off)
+        return (v.index_select(0, inv) + self.point_mlp(hid)).reshape(B, N, -1)
 
     def grasp_branch(self, pts: torch.Tensor, feats: torch.Tensor, seed_idx: torch.Tensor,
                      view_idx: torch.Tensor | None) -> dict[str, torch.Tensor]:

@@ -138,3 +138,32 @@ def seed_targets(anchors: Anchors, seeds: np.ndarray, views: np.ndarray, num_ang
                 st[m, a_, d_] = anchors.quality[k]
                 wt[m, a_, d_] = anchors.width[k]
     return {"view_target": vt, "view_idx": vidx, "score_target": st, "width_target": wt}
+
+
+def rotate_record_z(record: SceneRecord, angle: float, centre: np.ndarray) -> SceneRecord:
+    """The record turned by ``angle`` (rad) about the vertical axis through ``centre`` (3,) m world:
+    cloud points and normals, grasp poses and contacts, suction points and normals (training augmentation;
+    gravity and the table stay where they are). Views, TSDF and scene state are left as they are."""
+    import dataclasses
+
+    from labelers.grasp import matrix_to_quat
+
+    c, s = math.cos(angle), math.sin(angle)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    ctr = np.asarray(centre, np.float64)
+
+    def pt(x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, np.float64) - ctr) @ Rz.T + ctr
+
+    def vec(x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, np.float64) @ Rz.T
+
+    cloud = dataclasses.replace(record.cloud, points=pt(record.cloud.points), normals=vec(record.cloud.normals))
+    g = record.labels.grasps
+    grasps = dataclasses.replace(g, position=pt(g.position),
+                                 quat_xyzw=matrix_to_quat(Rz @ quat_to_matrix(g.quat_xyzw)) if len(g) else g.quat_xyzw,
+                                 contacts=pt(g.contacts.reshape(-1, 3)).reshape(-1, 2, 3))
+    st = record.labels.suction
+    suction = dataclasses.replace(st, point=pt(st.point), normal=vec(st.normal))
+    labels = dataclasses.replace(record.labels, grasps=grasps, suction=suction)
+    return dataclasses.replace(record, cloud=cloud, labels=labels)

@@ -89,8 +89,24 @@ def symmetric_quat_torch(q: torch.Tensor) -> torch.Tensor:
     return torch.stack([y, -x, w, -z], dim=-1)
 
 
+class Conv3d(nn.Conv3d):
+    """``nn.Conv3d`` that calls oneDNN directly on CPU.
+
+    PyTorch's CPU dispatch picks the slow reference kernel (``slow_conv3d``) for batch-1 inputs, 5–10×
+    slower than oneDNN here; the oneDNN op gives the same result (and gradients). Same parameters
+    and state-dict keys as ``nn.Conv3d``.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.device.type == "cpu" and x.dtype == torch.float32 and torch.backends.mkldnn.is_available() \
+                and self.padding_mode == "zeros":
+            return torch.ops.aten.mkldnn_convolution(x.contiguous(), self.weight, self.bias, list(self.padding),
+                                                     list(self.stride), list(self.dilation), self.groups)
+        return super().forward(x)
+
+
 def _conv(cin: int, cout: int, k: int, stride: int = 1) -> nn.Conv3d:
-    return nn.Conv3d(cin, cout, k, stride=stride, padding=k // 2)
+    return Conv3d(cin, cout, k, stride=stride, padding=k // 2)
 
 
 class VGN(nn.Module):
@@ -134,10 +150,14 @@ class VGN(nn.Module):
             x = F.relu(conv(x))
         for conv, size in zip(self.decoder, reversed(sizes), strict=True):
             x = F.relu(conv(x))
-            kw = {"align_corners": False} if self.config.upsample == "trilinear" else {}
-            x = F.interpolate(x, size=tuple(size), mode=self.config.upsample, **kw)
+            if self.config.upsample == "trilinear":  # ~7x faster on CPU in channels-last layout
+                x = F.interpolate(x.contiguous(memory_format=torch.channels_last_3d), size=tuple(size),
+                                  mode="trilinear", align_corners=False).contiguous()
+            else:
+                x = F.interpolate(x, size=tuple(size), mode="nearest")
         logit = self.head_quality(x)[:, 0]
-        rot = F.normalize(self.head_rotation(x), dim=1, eps=1e-8)
+        r = self.head_rotation(x)
+        rot = r * (r * r).sum(1, keepdim=True).clamp_min(1e-16).rsqrt()  # = F.normalize(r, dim=1), faster on CPU
         return {"quality_logit": logit, "quality": torch.sigmoid(logit), "rotation": rot,
                 "width": self.head_width(x)[:, 0]}
 

@@ -70,7 +70,7 @@ def test_shipped_spec_loads_and_round_trips(path):
     assert again == spec
     assert again.to_dict() == spec.to_dict()
     assert again.content_hash() == spec.content_hash()
-    assert spec.gripper is None and spec.labels is None
+    assert spec.gripper is not None and spec.labels is not None  # every shipped spec labels its scenes
 
 
 def test_vgn_recipe():

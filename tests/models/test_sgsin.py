@@ -181,3 +181,20 @@ def test_state_dict_round_trip_gives_identical_predictions(tmp_path):
     obs = Observation.from_record(rec)
     a, b = m.predict(obs), m2.predict(obs)
     assert a.grasps == b.grasps and a.suction == b.suction and a.chosen_effector == b.chosen_effector
+
+
+def test_rotation_augmentation_turns_labels_with_the_cloud():
+    from models.sgsin.targets import rotate_record_z
+
+    rec = box_record(1024)
+    ctr = rec.cloud.points.mean(0)
+    rot = rotate_record_z(rec, 0.7, ctr)
+    assert np.allclose(np.linalg.norm(rot.cloud.points - ctr, axis=1), np.linalg.norm(rec.cloud.points - ctr, axis=1), atol=1e-5)
+    assert np.allclose(rot.cloud.points[:, 2], rec.cloud.points[:, 2])
+    c = sg.SGSIN_PRESETS["lite"]
+    kw = dict(num_angles=12, num_depths=4, depth_step=0.01, tip_offset=c.tip_offset, assign_radius=0.01)
+    a0 = anchor_grasps(rec.cloud.points.astype(np.float64), rec, **kw)
+    a1 = anchor_grasps(rot.cloud.points.astype(np.float64), rot, **kw)
+    # the same (point, grasp) matches and depth bins survive the turn
+    assert set(zip(a0.point.tolist(), a0.grasp.tolist(), a0.depth_bin.tolist(), strict=True)) == \
+        set(zip(a1.point.tolist(), a1.grasp.tolist(), a1.depth_bin.tolist(), strict=True))

@@ -33,6 +33,21 @@ def test_forward_shapes_any_resolution():
         assert ((out["quality"] >= 0) & (out["quality"] <= 1)).all()
 
 
+def test_onednn_conv3d_matches_torch_conv3d():
+    from models.vgn.model import Conv3d
+
+    torch.manual_seed(0)
+    ref = torch.nn.Conv3d(3, 5, 3, stride=2, padding=1)
+    fast = Conv3d(3, 5, 3, stride=2, padding=1)
+    fast.load_state_dict(ref.state_dict())
+    x = torch.randn(1, 3, 9, 9, 9, requires_grad=True)
+    a, b = ref(x), fast(x)
+    assert torch.allclose(a, b, atol=1e-5)
+    ga = torch.autograd.grad(a.square().sum(), [x, ref.weight])
+    gb = torch.autograd.grad(b.square().sum(), [x, fast.weight])
+    assert all(torch.allclose(u, v, atol=1e-4) for u, v in zip(ga, gb, strict=True))
+
+
 def test_symmetric_quaternion_is_180_about_approach():
     rng = np.random.default_rng(0)
     q = rng.normal(size=(20, 4))
