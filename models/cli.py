@@ -43,7 +43,8 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=cmd_train)
 
     p = subparsers.add_parser("predict", help="predict grasps for one scene with a trained run")
-    p.add_argument("run_dir", help="run directory (or a checkpoint file)")
+    p.add_argument("run_dir", help="run directory (or a checkpoint file), or the name of an analytic baseline "
+                                   "(antipodal, random)")
     p.add_argument("--data", required=True, help="dataset URL / path")
     p.add_argument("--scene", type=int, required=True, help="scene index")
     p.add_argument("--view", type=int, default=0, help="camera view of the observation (image models)")
@@ -130,13 +131,31 @@ def predictions_to_dict(pred: Any) -> dict[str, Any]:
             "chosen_effector": pred.chosen_effector}
 
 
+def _model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
+    """A trained run (directory or checkpoint), or the registry name of an analytic baseline."""
+    from models.trainer import load_model
+
+    if not Path(run).exists():
+        import models.zoo  # noqa: F401  (registers every family)
+        from models.base import MODELS
+        from models.registry import build_model
+
+        if run in MODELS:
+            model = build_model(run, "lite")
+            if not getattr(model, "trainable", True):
+                return model, {"model_name": run, "step": 0}
+            raise FileNotFoundError(f"{run!r} is a trainable model: give the run directory that "
+                                    f"`graspfactory train {run} ... --out DIR` wrote")
+    return load_model(run)
+
+
 def cmd_predict(args: argparse.Namespace) -> int:
     from models.base import Observation
     from models.data import open_source
     from models.trainer import CheckpointError, load_model
 
     try:
-        model, ck = load_model(args.run_dir)
+        model, ck = _model_for_predict(args.run_dir)
         ds = open_source(args.data)
         if not 0 <= args.scene < len(ds):
             raise IndexError(f"--scene {args.scene} out of range: the dataset has {len(ds)} scenes")

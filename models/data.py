@@ -498,13 +498,16 @@ def box_point_labels(cloud: PointCloud, grasps: GraspTable, contact_radius: floa
     pos = np.flatnonzero(np.asarray(grasps.success, bool))
     if n == 0 or len(pos) == 0:
         return PointLabels(graspness=np.zeros(n), contact=np.zeros(n, bool), grasp_index=np.full(n, -1))
-    c = np.asarray(grasps.contacts, np.float64)[pos]  # (G, 2, 3)
-    pts = np.asarray(cloud.points, np.float64)
-    d = np.linalg.norm(pts[:, None, None, :] - c[None], axis=-1).min(axis=2)  # (N, G)
-    g = d.argmin(axis=1)
-    dmin = d[np.arange(n), g]
+    from scipy.spatial import cKDTree
+
+    c = np.asarray(grasps.contacts, np.float64)[pos].reshape(-1, 3)  # (2G, 3): contact j of grasp pos[j // 2]
+    finite = np.all(np.isfinite(c), axis=1)
+    if not finite.any():
+        return PointLabels(graspness=np.zeros(n), contact=np.zeros(n, bool), grasp_index=np.full(n, -1))
+    dmin, j = cKDTree(c[finite]).query(np.asarray(cloud.points, np.float64))
+    g = pos[np.flatnonzero(finite)[j] // 2]
     return PointLabels(graspness=np.exp(-(dmin / 0.01) ** 2), contact=dmin <= contact_radius,
-                       grasp_index=np.where(dmin <= 0.02, pos[g], -1))
+                       grasp_index=np.where(dmin <= 0.02, g, -1))
 
 
 def grasp_table(position: Any, R: Any, width: Any, success: Any, object_index: Any = None) -> GraspTable:

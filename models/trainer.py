@@ -267,6 +267,9 @@ class Trainer:
 
     def __init__(self, model: Any, dataset: SceneDataset, config: TrainConfig, run_dir: str | Path, *,
                  resume: bool = True, data_source: str = "") -> None:
+        if not getattr(model, "trainable", True) or not any(True for _ in model.parameters()):
+            raise ValueError(f"model {model.name!r} has no learned parameters (an analytic baseline): nothing to "
+                             f"train; use it directly with `graspfactory predict` / the benchmark runner")
         self.model = model
         self.dataset = dataset
         self.config = config

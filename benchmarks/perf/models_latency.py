@@ -11,7 +11,8 @@ Each (model, preset, device) runs in a fresh subprocess so that the reported pea
 (the idle interpreter's RSS with torch imported is printed for reference). CUDA peak memory is
 ``torch.cuda.max_memory_allocated``.
 
-Usage::
+On a shared machine the median is noisy (other processes take the cores); ``fwd min`` (the fastest
+repeat) is the better estimate of the uncontended latency. Usage::
 
     python benchmarks/perf/models_latency.py [--models vgn grconvnet] [--presets lite full]
         [--repeats 20] [--threads 2] [--device cpu|cuda|all] [--batch 2] [--json out.json]
@@ -44,7 +45,7 @@ def _scene(kind: str):
     return synthetic_scene(boxes, resolution=40, image_size=(640, 480), focal=540.0, tilt=0.3 if kind == "cloud" else 0.0)
 
 
-def _median_ms(fn, repeats: int, warmup: int = 2, sync=lambda: None) -> float:
+def _times_ms(fn, repeats: int, warmup: int = 2, sync=lambda: None) -> list[float]:
     for _ in range(warmup):
         fn()
     sync()
@@ -54,7 +55,11 @@ def _median_ms(fn, repeats: int, warmup: int = 2, sync=lambda: None) -> float:
         fn()
         sync()
         times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+    return times
+
+
+def _median_ms(fn, repeats: int, warmup: int = 2, sync=lambda: None) -> float:
+    return statistics.median(_times_ms(fn, repeats, warmup, sync))
 
 
 def measure(name: str, preset: str, device: str, repeats: int, threads: int, batch_size: int) -> dict[str, Any]:
@@ -83,7 +88,8 @@ def measure(name: str, preset: str, device: str, repeats: int, threads: int, bat
     params = [p for p in model.parameters() if p.requires_grad]
     model.eval()
     with torch.no_grad():
-        row["forward_ms"] = _median_ms(lambda: model(one), repeats, sync=sync) if params else float("nan")
+        t = _times_ms(lambda: model(one), repeats, sync=sync) if params else [float("nan")]
+        row["forward_ms"], row["forward_min_ms"] = statistics.median(t), min(t)
         obs = Observation.from_record(rec)
         row["predict_ms"] = _median_ms(lambda: model.predict(obs), max(3, repeats // 4), warmup=1, sync=sync)
     if params:
@@ -156,7 +162,7 @@ def run(models: list[str], presets: list[str], devices: list[str], repeats: int,
     return rows, idle
 
 
-HEADER = (f"{'model':<17} {'preset':<6} {'device':<6} {'input':<6} {'params':>11} {'fwd ms':>9} {'predict ms':>10} "
+HEADER = (f"{'model':<17} {'preset':<6} {'device':<6} {'input':<6} {'params':>11} {'fwd ms':>9} {'fwd min':>8} {'predict ms':>10} "
           f"{'train ms':>9} {'peak MB':>8} {'goal ms':>7}  input shape")
 
 
@@ -168,7 +174,7 @@ def _format_row(r: dict[str, Any]) -> str:
         return f"{x:>{w}.{d}f}" if x == x else f"{'-':>{w}}"
 
     return (f"{r['model']:<17} {r['preset']:<6} {r['device']:<6} {r['input']:<6} {r['params']:>11,} "
-            f"{f(r['forward_ms'], 9)} {f(r['predict_ms'], 10)} {f(r['train_step_ms'], 9)} {f(r['peak_mem_mb'], 8, 0)} "
+            f"{f(r['forward_ms'], 9)} {f(r['forward_min_ms'], 8)} {f(r['predict_ms'], 10)} {f(r['train_step_ms'], 9)} {f(r['peak_mem_mb'], 8, 0)} "
             f"{f(r['goal_ms'], 7, 0)}  {r.get('input_shape', '')}")
 
 

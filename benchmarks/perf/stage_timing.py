@@ -4,7 +4,8 @@
     python -m benchmarks.perf.stage_timing scene_specs/vgn-pile.yaml --scenes 20
     python -m benchmarks.perf.stage_timing scene_specs/vgn-pile.yaml --scenes 20 --primitives   # no CoACD
 
-``time_stages`` is imported by ``benchmarks/perf/factory_throughput.py``. The object library is
+``time_stages`` is importable (``factory_throughput`` re-fuses its stored views itself for the TSDF-only
+figure). The object library is
 built first (with a warm CoACD cache that is quick; ``--primitives`` swaps the spec's sources for
 procedural primitives with convex-hull decomposition so a cold machine measures the same stages).
 The first scene warms the renderer (GL context) and is not counted.
@@ -38,7 +39,9 @@ def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overri
     """Run ``n_scenes`` scenes (after ``warmup`` uncounted ones) through assets → scene → render → fuse.
 
     Returns medians in seconds: ``build_settle`` (build_scene per scene), ``render_per_view``,
-    ``fuse_per_view`` (the whole fuse stage / views), ``tsdf_per_view`` (TSDF integration only),
+    ``fuse_per_view`` (the whole fuse stage / views), ``tsdf_per_view`` (TSDF integration only, timed
+    by a second ``tsdf_from_spec`` call on the same views), ``clouds_per_view`` (fuse minus TSDF: the
+    fused and per-view clouds with normals),
     ``scene_total`` (scene + render + fuse, no labels, no write); the same keys with ``_cpu`` give
     the process CPU seconds (less sensitive to other load on a shared machine); plus ``views_mean``,
     ``objects_mean``, ``settle_steps_median``, ``failures``, ``scenes``, ``library_build``
@@ -64,7 +67,7 @@ def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overri
             base = Path(spec.asset_root)
         library = build_library(spec.objects, base_dir=base)
         lib_s = time.perf_counter() - t0
-    keys = ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "scene_total")
+    keys = ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "clouds_per_view", "scene_total")
     rec: dict[str, list[float]] = {k: [] for k in keys + tuple(k + "_cpu" for k in keys) + ("views", "objects", "steps")}
     clock = time.perf_counter
     cpu = time.process_time
@@ -92,11 +95,13 @@ def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overri
         rec["render_per_view"].append((t2 - t1) / v)
         rec["fuse_per_view"].append((t3 - t2) / v)
         rec["tsdf_per_view"].append((t4 - t3) / v)
+        rec["clouds_per_view"].append(max(0.0, (t3 - t2) - (t4 - t3)) / v)
         rec["scene_total"].append(t3 - t0)
         rec["build_settle_cpu"].append(c1 - c0)
         rec["render_per_view_cpu"].append((c2 - c1) / v)
         rec["fuse_per_view_cpu"].append((c3 - c2) / v)
         rec["tsdf_per_view_cpu"].append((c4 - c3) / v)
+        rec["clouds_per_view_cpu"].append(max(0.0, (c3 - c2) - (c4 - c3)) / v)
         rec["scene_total_cpu"].append(c3 - c0)
         rec["views"].append(views.num_views)
         rec["objects"].append(len(state.assets))
@@ -136,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     print(f"spec {a.spec}  scenes {int(res['scenes'])}  failures {int(res['failures'])}  "
           f"views/scene {res['views_mean']:.2f}  objects/scene {res['objects_mean']:.2f}")
-    for k in ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "scene_total"):
+    for k in ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "clouds_per_view", "scene_total"):
         print(f"  {k:<18} {1000 * res[k]:8.1f} ms wall  {1000 * res[k + '_cpu']:8.1f} ms cpu  (median)")
     cpu_total = res["scene_total_cpu"]
     print(f"  scenes/s (1 core, no labels, no write): {res['scenes_per_s']:.2f} wall, "

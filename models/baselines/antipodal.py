@@ -92,15 +92,16 @@ class AntipodalBaseline(AnalyticBaseline):
         out_p, out_R, out_w, out_s = [], [], [], []
         for i in seeds:
             x = -Nrm[i]
-            d = P - P[i]
+            ball = np.asarray(tree.query_ball_point(P[i], c.max_opening), dtype=np.int64)
+            d = P[ball] - P[i]
             t = d @ x
             perp = np.linalg.norm(d - t[:, None] * x, axis=1)
-            ok = (t > c.min_width) & (t < c.max_opening) & (perp < c.pair_radius) & (Nrm @ x > 0)
+            ok = (t > c.min_width) & (t < c.max_opening) & (perp < c.pair_radius) & (Nrm[ball] @ x > 0)
             if not ok.any():
                 if c.infer_unobserved:
                     self._inferred(P, Nrm, tree, i, out_p, out_R, out_w, out_s)
                 continue
-            j = np.flatnonzero(ok)[np.argmin(t[ok])]
+            j = ball[np.flatnonzero(ok)[np.argmin(t[ok])]]
             _, q = antipodal_quality(P[i], Nrm[i], P[j], Nrm[j], c.mu)
             if q <= 0:
                 continue
@@ -155,18 +156,21 @@ def _inferred_hands(self: AntipodalBaseline, P: np.ndarray, Nrm: np.ndarray, tre
     fh, fc = boxes[1]  # a finger box: half extents, centre (grasp frame)
     z_lo, z_hi = fc[2] - fh[2], fc[2] + fh[2]
     centre0 = P[i] + (c.grasp_depth - (z_hi)) * a  # fingertips (z = z_hi) grasp_depth past the surface
-    near_idx = tree.query_ball_point(centre0, 0.2)
-    near = P[near_idx]
+    # 0.2 m covers every gripper box corner (palm corners ≈ 0.15 m from the centre, + the re-centring shift)
+    near = P[tree.query_ball_point(centre0, 0.2)]
     u, v = _perpendicular_basis(a)
+    L = (near - centre0) @ np.stack([u, v, a], axis=1)  # (n, 3) in the (u, v, a) frame
+    band = (L[:, 2] >= z_lo) & (L[:, 2] <= z_hi) & (np.hypot(L[:, 0], L[:, 1]) < c.max_opening / 2 + fh[1])
+    Lb = L[band]
     for th in np.linspace(0, np.pi, c.num_approaches, endpoint=False):
-        x = np.cos(th) * u + np.sin(th) * v
+        ct, st = np.cos(th), np.sin(th)
+        x = ct * u + st * v
         R = np.stack([x, np.cross(a, x), a], axis=1)
-        loc = (near - centre0) @ R
-        between = (np.abs(loc[:, 1]) <= fh[1]) & (loc[:, 2] >= z_lo) & (loc[:, 2] <= z_hi) & \
-                  (np.abs(loc[:, 0]) < c.max_opening / 2)
+        lx, ly = ct * Lb[:, 0] + st * Lb[:, 1], -st * Lb[:, 0] + ct * Lb[:, 1]
+        between = (np.abs(ly) <= fh[1]) & (np.abs(lx) < c.max_opening / 2)
         if between.sum() < c.min_points_between:
             continue
-        lo, hi = loc[between, 0].min(), loc[between, 0].max()
+        lo, hi = lx[between].min(), lx[between].max()
         width = float(hi - lo)
         if width + 2 * c.clearance > c.max_opening or width < c.min_width:
             continue

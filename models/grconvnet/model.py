@@ -10,6 +10,8 @@ network, so Trans-CNN reuses it.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -172,7 +174,13 @@ class PlanarGraspModel(nn.Module):
         finally:
             self.train(was_training)
         maps = {k: out[k][0].float().cpu().numpy() for k in MAP_KEYS}
-        return self.decode_to_predictions(maps, A, obs.depth, obs.K, obs.T_world_cam)
+        pred = self.decode_to_predictions(maps, A, obs.depth, obs.K, obs.T_world_cam)
+        if obs.workspace_min is not None and obs.workspace_max is not None and len(pred.grasps):
+            # the image also shows the table beyond the workspace: keep 6-DoF grasps whose centre lies inside it
+            g = pred.grasps
+            inside = np.all((g.position >= obs.workspace_min) & (g.position <= obs.workspace_max), axis=1)
+            pred = dataclasses.replace(pred, grasps=g.take(inside))
+        return pred
 
 
 class GRConvNet(PlanarGraspModel):
