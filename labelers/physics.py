@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from factory.payloads import GraspOutcome, SceneState
+from factory.scene.mjcf import mat_to_quat_wxyz
 from labelers.gripper import GripperSpec
 from labelers.spec import PhysicsSpec
 
@@ -51,13 +52,6 @@ def _mujoco():
     except ImportError as e:  # pragma: no cover
         raise ImportError("physics trials need MuJoCo: pip install mujoco") from e
     return mujoco
-
-
-def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    mujoco = _mujoco()
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
-    return q
 
 
 def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> None:
@@ -265,7 +259,7 @@ class GraspSimulator:
         mj, m, d, p, g = self.mj, self.model, self.data, self.spec, self.gripper
         position = np.asarray(position, float)
         R = np.asarray(R, float)
-        quat = _quat_wxyz(R)
+        quat = mat_to_quat_wxyz(R)
         z = R[:, 2]
         pre = position - p.pregrasp * z
         self._isolate(position, R)

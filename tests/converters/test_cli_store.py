@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_acronym_fixture, write_graspnet_fixture
+from formats_fixtures import write_acronym_fixture, write_graspnet_fixture
 
 from factory.converters import cli
 
@@ -105,8 +105,8 @@ def test_export_refuses_existing_and_cleans_up(tmp_path: Path, acronym_root: Pat
 
 
 def test_vgn_and_cgn_through_the_store(tmp_path: Path) -> None:
-    from test_contact_graspnet import write_cgn_fixture
-    from test_vgn import write_vgn_fixture
+    from test_contact_graspnet_format import write_cgn_fixture
+    from test_vgn_format import write_vgn_fixture
 
     from factory.store import open_dataset, validate
 
@@ -126,7 +126,7 @@ def test_vgn_and_cgn_through_the_store(tmp_path: Path) -> None:
 
 
 def test_vgn_fused_with_the_factory_tsdf(tmp_path: Path) -> None:
-    from test_vgn import write_vgn_fixture
+    from test_vgn_format import write_vgn_fixture
 
     from factory.store import open_dataset
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from conftest import write_acronym_fixture, write_graspnet_fixture
-from test_contact_graspnet import write_cgn_fixture
-from test_vgn import write_vgn_fixture
+from formats_fixtures import write_acronym_fixture, write_graspnet_fixture
+from test_contact_graspnet_format import write_cgn_fixture
+from test_vgn_format import write_vgn_fixture
 
 from factory.converters import ConversionError, acronym, contact_graspnet, graspnet, vgn
 

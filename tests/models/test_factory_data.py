@@ -44,8 +44,12 @@ CASES = [
     ("contact_graspnet", {}, 3e-3, 200),
     ("sgsin", {}, 3e-3, 200),
     pytest.param("vgn", {}, 3e-3, 500, marks=pytest.mark.slow),
-    pytest.param("cgt", {"shuffle_orders": False, "conf_dropout": 0.0, "dir_dropout": 0.0, "width_dropout": 0.0},
-                 2e-3, 500, marks=pytest.mark.slow),
+    # CGT with fixed serialization orders (shuffling changes the attention windows every step), no dropout and
+    # 512 points: the lite widths at 2048 points need far more steps to fall by 90 % on this scene
+    ("cgt", {"num_points": 512, "num_pred_points": 128, "topk_confidence": 64, "enc_channels": [32, 64, 128],
+             "enc_heads": [2, 2, 4], "dec_channels": [64, 32], "dec_heads": [2, 2], "head_hidden": 64,
+             "cpe": "conv1d", "shuffle_orders": False, "conf_dropout": 0.0, "dir_dropout": 0.0,
+             "width_dropout": 0.0}, 5e-3, 200),
 ]
 
 

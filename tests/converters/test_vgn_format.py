@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import grasp_T, two_box_record
+from formats_fixtures import grasp_T, two_box_record
 
 from factory.converters import frames, vgn
 from factory.converters._common import grasp_poses

@@ -5,7 +5,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from conftest import ACR_BOX_CENTRE_MM, ACR_SCALE, acronym_grasps_mesh_frame
+from formats_fixtures import ACR_BOX_CENTRE_MM, ACR_SCALE, acronym_grasps_mesh_frame
 
 from factory.converters import acronym, frames
 from factory.converters._common import grasp_poses
@@ -38,7 +38,7 @@ def test_import_known_answers(acronym_root: Path) -> None:
 
 
 def test_com_computed_when_absent(tmp_path: Path) -> None:
-    from conftest import write_acronym_fixture
+    from formats_fixtures import write_acronym_fixture
 
     write_acronym_fixture(tmp_path, with_com=False)
     (r,) = acronym.import_acronym(tmp_path / "grasps", tmp_path)
@@ -95,7 +95,7 @@ def test_gripper_collision_with_table() -> None:
     import fcl
 
     table = fcl.CollisionObject(fcl.Box(1, 1, 0.6), fcl.Transform(np.eye(3), np.array([0, 0, -0.3])))
-    from conftest import grasp_T
+    from formats_fixtures import grasp_T
 
     top = grasp_T([0, 0, 0.02], (0, 0, -1), (0, 1, 0))  # tips 8.8 mm below the centre: 11 mm above the table
     low_side = grasp_T([0, 0, 0.01], (1, 0, 0), (0, 0, 1))  # closing vertically, lower finger through the table
@@ -135,7 +135,7 @@ def test_compose_with_factory_layout(acronym_root: Path) -> None:
 def test_recheck_in_scene_against_neighbour_and_lowered_table(acronym_root: Path) -> None:
     """Known answers: a grasp closing around box 0 collides with box 1 placed 6 cm beside it; a side grasp
     low enough to pierce the (2 cm lowered) table collides; the free top-down grasp does not."""
-    from conftest import grasp_T
+    from formats_fixtures import grasp_T
 
     from factory.payloads import SceneState
 

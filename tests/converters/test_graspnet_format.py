@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import GN_CELLS, grasp_T, two_box_record, write_graspnet_fixture
+from formats_fixtures import GN_CELLS, grasp_T, two_box_record, write_graspnet_fixture
 
 from factory.converters import frames, graspnet
 from factory.converters._common import grasp_poses

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import box_mesh, grasp_T, two_box_record
+from formats_fixtures import box_mesh, grasp_T, two_box_record
 
 from factory.converters import contact_graspnet as cgn
 from factory.converters import frames
