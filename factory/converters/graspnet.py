@@ -423,6 +423,25 @@ def import_graspnet(root: Path, *, scenes: Sequence[int] | None = None, camera: 
             m[depth_raw == 0] = -2
             return d, m, nbytes
 
+        # the per-object label files (zlib inflate, which releases the GIL) load on one thread of their own while
+        # the frames decode: the scene's later labels.get() calls then hit the cache. Errors are not lost: a
+        # failed get caches nothing, so the main thread's own get raises it again.
+        label_bytes_before = labels.bytes_read
+        prefetch = None
+        if workers > 1 and grasp_source in ("auto", "labels"):
+            import threading
+
+            todo = [int(o) for o in ids][: labels.size]
+
+            def _prefetch() -> None:
+                for o in todo:
+                    try:
+                        labels.get(o)
+                    except Exception:  # noqa: BLE001 - re-raised by the main thread's get
+                        return
+
+            prefetch = threading.Thread(target=_prefetch, daemon=True)
+            prefetch.start()
         # PNG decoding releases the GIL: decode the frames on a few threads, in order
         if workers > 1 and len(sel) > 1:
             from concurrent.futures import ThreadPoolExecutor
@@ -452,9 +471,11 @@ def import_graspnet(root: Path, *, scenes: Sequence[int] | None = None, camera: 
             src = "labels" if any((root / "grasp_label" / f"{int(o):03d}_labels.npz").is_file() for o in ids) else "arrays"
         rng = scene_rng(seed, s, "label")
         parts = []
+        if prefetch is not None:
+            prefetch.join()
         if src == "labels":
             scoll = _scene_collision(root, s)
-            before = labels.bytes_read
+            before = label_bytes_before
             for k, oid in enumerate(ids):
                 lab = labels.get(int(oid))
                 if lab is None:
