@@ -16,6 +16,8 @@ There is no global RNG: ``rng`` is a ``numpy.random.Generator``.
 
 from __future__ import annotations
 
+import abc
+
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -39,28 +41,33 @@ def _out(x: np.ndarray | float | int, integer: bool, size: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class Distribution:
-    """Base class. ``integer`` says whether samples are integers (set by the key that owns it)."""
+class Distribution(abc.ABC):
+    """Abstract base class. ``integer`` says whether samples are integers (set by the key that owns it)."""
 
     kind: ClassVar[str] = ""
 
+    @abc.abstractmethod
     def sample(self, rng: np.random.Generator, size: int | tuple[int, ...] | None = None) -> Any:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def to_dict(self) -> Any:
-        raise NotImplementedError
+        ...
 
     @property
+    @abc.abstractmethod
     def low(self) -> float:
-        raise NotImplementedError
+        ...
 
     @property
+    @abc.abstractmethod
     def high(self) -> float:
-        raise NotImplementedError
+        ...
 
     @property
+    @abc.abstractmethod
     def mean(self) -> float:
-        raise NotImplementedError
+        ...
 
 
 @dataclass(frozen=True)

@@ -116,8 +116,9 @@ class ContactModelBase(nn.Module):
 
     # ------------------------------------------------------------------ backbone (subclasses)
     def backbone_features(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """points (B, N, 3) centred → (idx (B, M) int64 prediction points, features (B, M, C))."""
-        raise NotImplementedError
+        """points (B, N, 3) centred → (idx (B, M) int64 prediction points, features (B, M, C)).
+        Each subclass (PointNet++ here, PTv3 in ``models.cgt``) supplies its backbone."""
+        raise TypeError(f"{type(self).__name__} must implement backbone_features (it is an abstract base)")
 
     # ------------------------------------------------------------------ protocol
     def make_sample(self, record: SceneRecord, rng: np.random.Generator, train: bool) -> dict[str, np.ndarray]:
