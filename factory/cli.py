@@ -266,6 +266,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _route_mujoco_warnings() -> None:
+    """MuJoCo prints warnings (e.g. an unstable step in a grasp trial) straight to stderr, in the middle of the
+    progress bar. Send them to the ``mujoco`` logger at debug level instead (``--debug`` shows them): the code
+    that steps the simulation reads MuJoCo's warning counters and records the consequence (a trial whose
+    simulation diverged is stored as ``GraspOutcome.SIM_UNSTABLE``)."""
+    try:
+        import mujoco
+    except ImportError:
+        return
+    log = logging.getLogger("mujoco")
+    mujoco.set_mju_user_warning(lambda msg: log.debug("%s", str(msg).strip()))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
@@ -275,6 +288,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    if args.command in ("generate", "convert"):
+        _route_mujoco_warnings()
     try:
         rc = args.func(args)
     except KeyboardInterrupt:

@@ -166,6 +166,7 @@ class GraspOutcome(enum.IntEnum):
     OBJECT_EJECTED = 7  #: the object was pushed away / flew off while closing
     DROPPED_ON_SHAKE = 8  #: dropped during the shake phase
     FAILED = 9  #: the trial failed, reason not recorded (imported labels: ACRONYM flex, VGN)
+    SIM_UNSTABLE = 10  #: the simulation diverged (MuJoCo reported NaN/huge accelerations); counted as a failure
 
 
 class Sampler(enum.IntEnum):

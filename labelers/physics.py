@@ -351,7 +351,13 @@ class GraspSimulator:
         width = np.zeros(N)
         held = np.full(N, -1, np.int16)
         steps = np.zeros(N, np.int32)
+        mj = _mujoco()
+        bad = (int(mj.mjtWarning.mjWARN_BADQACC), int(mj.mjtWarning.mjWARN_BADQVEL), int(mj.mjtWarning.mjWARN_BADQPOS))
         for i in range(N):
             t = -1 if target is None else int(target[i])
             out[i], width[i], held[i], steps[i] = self.trial(position[i], R[i], t)
+            # a diverged step auto-resets MuJoCo's state, so whatever the trial judged afterwards is meaningless
+            # (mj_resetData at the start of each trial clears these counters)
+            if any(self.data.warning[w].number for w in bad):
+                out[i], held[i] = int(GraspOutcome.SIM_UNSTABLE), -1
         return TrialResult(out, width, held, steps)
