@@ -4,7 +4,7 @@
 ``MODELS.get(name)``. Each family registers in its package ``__init__`` via ``MODELS.add(name, builder)``.
 """
 
-import models.baselines  # noqa: F401  antipodal, random (helper F)
+import models.baselines  # noqa: F401  antipodal, random
 import models.cgt  # noqa: F401  Contact-GraspTransformer (PTv3 backbone)
 import models.contact_graspnet  # noqa: F401
 import models.grconvnet  # noqa: F401

@@ -44,7 +44,7 @@ class GenerateResult:
 
 
 def build_object_library(spec: Any) -> Any:
-    """The spec's object library (helper A's ``factory.assets.build_library``; hulls cached on disk)."""
+    """The spec's object library (``factory.assets.build_library``; hulls cached on disk)."""
     from factory.assets import build_library
     base = pathlib.Path(spec.source_file).resolve().parent if getattr(spec, "source_file", None) else pathlib.Path.cwd()
     if getattr(spec, "asset_root", None):

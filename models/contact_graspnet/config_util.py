@@ -1,4 +1,4 @@
-"""Frozen model configs of helper F's families: the shared :class:`models.registry.ModelConfig` base
+"""Frozen model configs of the point-cloud families: the shared :class:`models.registry.ModelConfig` base
 (lossless ``to_dict`` / ``from_dict``, strict keys, ``--set k=v`` string coercion) and preset resolution.
 
 ``resolve_config(cls, presets, config)`` takes a preset name (``"full"`` / ``"lite"``), a config instance,

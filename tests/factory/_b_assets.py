@@ -1,4 +1,4 @@
-"""Tiny ObjectAssets from trimesh primitives for the scene / render / fusion tests (helper B).
+"""Tiny ObjectAssets from trimesh primitives for the scene / render / fusion tests.
 
 Built here rather than through ``factory.assets`` so these tests do not depend on the asset
 pipeline (CoACD, caches): one convex hull per primitive, mass and inertia from the density.

@@ -1,4 +1,4 @@
-"""Cameras: intrinsics, projection round trips, look-at frames, view samplers (helper B)."""
+"""Cameras: intrinsics, projection round trips, look-at frames, view samplers."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""TSDF fusion and point clouds of a box on the table (helper B)."""
+"""TSDF fusion and point clouds of a box on the table."""
 
 import numpy as np
 import pytest

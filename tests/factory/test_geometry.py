@@ -1,4 +1,4 @@
-"""Point-cloud geometry: back-projection, normals, cropping, voxel downsampling (helper B)."""
+"""Point-cloud geometry: back-projection, normals, cropping, voxel downsampling."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""Depth rendering: MuJoCo and Open3D against analytic depth of a box on the table; masks; noise (helper B)."""
+"""Depth rendering: MuJoCo and Open3D against analytic depth of a box on the table; masks; noise."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Scene building in MuJoCo: pile, packed, single; settling, removal, bounded loops, determinism (helper B)."""
+"""Scene building in MuJoCo: pile, packed, single; settling, removal, bounded loops, determinism."""
 
 import mujoco
 import numpy as np

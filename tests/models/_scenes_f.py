@@ -1,6 +1,6 @@
-"""Tiny analytic scenes for helper F's model tests: one box on the table, with a fused cloud,
+"""Tiny analytic scenes for the point-cloud model tests: one box on the table, with a fused cloud,
 antipodal grasps across the box (GraspTable with contacts), suction points on its top face and
-per-point labels. Used until tests/models/conftest.py provides shared fixtures."""
+per-point labels; unlike the top-down fixtures in tests/models/conftest.py, its side-face contacts are visible."""
 
 from __future__ import annotations
 
