@@ -118,11 +118,8 @@ class StoredLibrary:
             mass = float(base.mass) * rho * f ** 3
             inertia = np.asarray(base.inertia, np.float64) * rho * f ** 5
         if mesh_hash is None:
-            import hashlib
-            h = hashlib.sha256()
-            h.update(np.ascontiguousarray(verts, np.float64).tobytes())
-            h.update(np.ascontiguousarray(base.faces, np.int32).tobytes())
-            mesh_hash = h.hexdigest()
+            from factory.assets.mesh import mesh_hash as content_hash
+            mesh_hash = content_hash(verts, base.faces)
         return ObjectAsset(asset_id=base.asset_id, source=base.source, mesh_hash=mesh_hash, vertices=verts,
                            faces=base.faces.copy(), hulls=hulls, scale=float(scale), density=float(density),
                            mass=float(mass), inertia=np.asarray(inertia, np.float64).copy(), friction=float(friction),

@@ -50,22 +50,15 @@ def test_every_parameter_gets_a_gradient(cpe):
     assert not [n for n, p in m.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all()]
 
 
-def test_overfits_one_tiny_batch():
+def test_overfits_one_tiny_batch(overfit):
     torch.manual_seed(0)
     # fixed orders (shuffling changes the windows at every step) and the lite widths
     m = cgt_pkg.build_cgt({**TINY, "cpe": "conv1d", "conf_dropout": 0.0, "dir_dropout": 0.0, "width_dropout": 0.0,
                            "shuffle_orders": False, "enc_channels": [32, 64, 128], "dec_channels": [64, 32],
                            "head_hidden": 64})
     batch = collate([m.make_sample(box_record(1024, table_fraction=0.1), np.random.default_rng(0), False)])
-    opt = torch.optim.Adam(m.parameters(), lr=5e-3)
-    first = None
-    for _ in range(60):
-        loss, _ = m.loss(m(batch), batch)
-        first = loss.item() if first is None else first
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    assert loss.item() < 0.1 * first, (first, loss.item())
+    first, last, _ = overfit(m, batch, steps=60, lr=5e-3)
+    assert last < 0.1 * first, (first, last)
 
 
 def test_predict():

@@ -116,20 +116,12 @@ def test_every_parameter_gets_a_gradient():
     assert not missing
 
 
-def test_overfits_one_tiny_batch():
+def test_overfits_one_tiny_batch(overfit):
     torch.manual_seed(0)
     m = _model(conf_dropout=0.0, dir_dropout=0.0, width_dropout=0.0)
     batch = collate([m.make_sample(box_record(1024, table_fraction=0.1), np.random.default_rng(0), False)])
     assert batch["contact"].sum() > 10
-    opt = torch.optim.Adam(m.parameters(), lr=5e-3)
-    first = None
-    for _ in range(50):
-        loss, _ = m.loss(m(batch), batch)
-        first = loss.item() if first is None else first
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    last = loss.item()
+    first, last, _ = overfit(m, batch, steps=50, lr=5e-3)
     assert last < 0.1 * first, (first, last)
 
 

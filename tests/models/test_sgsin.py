@@ -120,20 +120,13 @@ def test_every_parameter_gets_a_gradient():
     assert not [n for n, p in m.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all()]
 
 
-def test_overfits_one_tiny_batch():
+def test_overfits_one_tiny_batch(overfit):
     torch.manual_seed(0)
     m = sg.build_sgsin(TINY)
     batch = collate([m.make_sample(box_record(1024), np.random.default_rng(0), True)])
     assert batch["score_target"].gt(0).sum() > 0 and batch["view_target"].max() > 0.5
-    opt = torch.optim.Adam(m.parameters(), lr=3e-3)
-    first = None
-    for _ in range(40):
-        loss, _ = m.loss(m(batch), batch)
-        first = loss.item() if first is None else first
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    assert loss.item() < 0.1 * first, (first, loss.item())
+    first, last, _ = overfit(m, batch, steps=40, lr=3e-3)
+    assert last < 0.1 * first, (first, last)
 
 
 def test_predict_grasps_suction_and_choice():
