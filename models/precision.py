@@ -234,6 +234,9 @@ class FastInference:
 
     conv_net: bool = False
     native_reduced: bool = False
+    #: submodules (``get_submodule`` names, after :meth:`fuse_for_inference`) the native copy keeps in float32:
+    #: layers whose reduced-precision kernel is slower than the fp32 one (VGN's one-channel first convolution)
+    float32_modules: tuple[str, ...] = ()
     last_plan: PrecisionPlan | None = None
 
     def _device(self) -> torch.device:
@@ -273,6 +276,8 @@ class FastInference:
         net.requires_grad_(False)  # type: ignore[attr-defined]
         net.fuse_for_inference()  # type: ignore[attr-defined]
         net.to(plan.dtype)  # type: ignore[attr-defined]
+        for name in self.float32_modules:
+            net.get_submodule(name).float()  # type: ignore[attr-defined]
         for p in net.parameters():  # type: ignore[attr-defined]
             if p.dim() in (4, 5):
                 p.data = p.data.contiguous(memory_format=_memory_format(p.dim(), plan.channels_last and self.conv_net))

@@ -24,6 +24,7 @@ never observed: values in [0, 1], 0.5 at the surface.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -107,6 +108,36 @@ class Conv3d(nn.Conv3d):
         return super().forward(x)
 
 
+@functools.lru_cache(maxsize=64)
+def _linear_resize_matrix(n_in: int, n_out: int, dtype: torch.dtype, device: str) -> torch.Tensor:
+    """(n_out, n_in) weights of 1-D linear resampling as ``F.interpolate(mode="linear", align_corners=False)``
+    with an output ``size``: output j reads the source coordinate s = (j + 0.5) · n_in / n_out − 0.5 clamped at 0,
+    i.e. (1 − λ) · x[⌊s⌋] + λ · x[min(⌊s⌋ + 1, n_in − 1)], λ = s − ⌊s⌋. Rows sum to 1."""
+    s = np.maximum((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0.0)
+    i0 = np.minimum(np.floor(s).astype(np.int64), n_in - 1)
+    i1 = np.minimum(i0 + 1, n_in - 1)
+    lam = s - i0
+    U = np.zeros((n_out, n_in))
+    np.add.at(U, (np.arange(n_out), i0), 1.0 - lam)
+    np.add.at(U, (np.arange(n_out), i1), lam)
+    return torch.from_numpy(U).to(dtype=dtype, device=device)
+
+
+def resize_trilinear(x: torch.Tensor, size: tuple[int, int, int]) -> torch.Tensor:
+    """``F.interpolate(x, size, mode="trilinear", align_corners=False)`` of a contiguous (B, C, D, H, W) grid
+    as three matrix products, one per axis (trilinear resampling is separable): (B, C, *size), contiguous, same
+    dtype. Equal to ``F.interpolate`` up to float rounding; on CPU 5–10× faster for the few-channel grids of VGN's
+    heads (6 × 20³ → 40³ fp32: 0.18 ms against 1.0 ms), where ``F.interpolate`` pays per output voxel."""
+    B, C, D, H, W = x.shape
+    d, h, w = (int(v) for v in size)
+    dev = str(x.device)
+    Ud, Uh, Uw = (_linear_resize_matrix(a, b, x.dtype, dev) for a, b in ((D, d), (H, h), (W, w)))
+    y = torch.matmul(x.reshape(B * C * D * H, W), Uw.T)  # (B·C·D·H, w)
+    y = torch.matmul(Uh, y.reshape(B * C * D, H, w))  # (B·C·D, h, w)
+    y = torch.matmul(Ud, y.reshape(B * C, D, h * w))  # (B·C, d, h·w)
+    return y.reshape(B, C, d, h, w)
+
+
 def _conv(cin: int, cout: int, k: int, stride: int = 1) -> nn.Conv3d:
     return Conv3d(cin, cout, k, stride=stride, padding=k // 2)
 
@@ -119,6 +150,8 @@ class VGN(FastInference, nn.Module):
     outputs = frozenset({"grasps"})  #: values of ``benchmarks.evaluators.Output``
     conv_net = True  #: channels_last_3d conv weights and inputs on the fast path (models.precision)
     native_reduced = True  #: the fast path runs a copy with bf16 weights, no autocast (models.precision)
+    #: one input channel: oneDNN's bf16 kernel takes 0.50 ms for this layer, its fp32 one 0.16 ms (40³, 2 threads)
+    float32_modules = ("encoder.0",)
 
     def __init__(self, config: VGNConfig) -> None:
         super().__init__()
@@ -147,7 +180,10 @@ class VGN(FastInference, nn.Module):
 
     def fuse_for_inference(self) -> None:
         """On the native-precision inference copy only (``models.precision``): the quality, rotation and width
-        heads as one 6-channel convolution (one pass over the 40³ feature grid instead of three)."""
+        heads as one 6-channel convolution (one pass over the 40³ feature grid instead of three). With 1³ heads
+        (the paper's) :meth:`forward` then runs them *before* the last upsampling — a per-voxel linear map
+        commutes with trilinear resampling, whose weights sum to 1, so the bias too — on the 20³ grid (8× fewer
+        voxels) and upsamples their 6 channels instead of the decoder's 16, in fp32 by :func:`resize_trilinear`."""
         hq, hr, hw = self.head_quality, self.head_rotation, self.head_width
         merged = _conv(hq.in_channels, 6, hq.kernel_size[0])
         with torch.no_grad():
@@ -165,17 +201,25 @@ class VGN(FastInference, nn.Module):
         fmt = (torch.channels_last_3d if w0.is_contiguous(memory_format=torch.channels_last_3d) and not w0.is_contiguous()
                else torch.contiguous_format)  # the layout the convolutions run in (channels_last_3d on the fast path)
         sizes = []
-        for conv in self.encoder:
+        for conv in self.encoder:  # (the cast is a no-op unless the inference copy keeps a layer in fp32)
             sizes.append(x.shape[-3:])
-            x = F.relu(conv(x))
-        for conv, size in zip(self.decoder, reversed(sizes), strict=True):
-            x = F.relu(conv(x))
-            if self.config.upsample == "trilinear":  # ~7x faster on CPU in channels-last layout
+            x = F.relu(conv(x.to(conv.weight.dtype, memory_format=fmt)))
+        heads_first = (self.heads_merged is not None and self.heads_merged.kernel_size[0] == 1
+                       and self.config.upsample == "trilinear")
+        last = len(self.decoder) - 1
+        for i, (conv, size) in enumerate(zip(self.decoder, reversed(sizes), strict=True)):
+            x = F.relu(conv(x.to(conv.weight.dtype, memory_format=fmt)))
+            if i == last and heads_first:  # heads on the coarse grid, then upsample their 6 channels (see above)
+                h = self.heads_merged(x).to(torch.float32, memory_format=torch.contiguous_format)
+                x = resize_trilinear(h, tuple(size))
+            elif self.config.upsample == "trilinear":  # ~7x faster on CPU in channels-last layout
                 x = F.interpolate(x.contiguous(memory_format=torch.channels_last_3d), size=tuple(size),
                                   mode="trilinear", align_corners=False).contiguous(memory_format=fmt)
             else:
                 x = F.interpolate(x, size=tuple(size), mode="nearest")
-        if self.heads_merged is not None:
+        if heads_first:
+            logit, r, width = x[:, 0], x[:, 1:5], x[:, 5]
+        elif self.heads_merged is not None:
             h = self.heads_merged(x)
             logit, r, width = h[:, 0], h[:, 1:5], h[:, 5]
         else:

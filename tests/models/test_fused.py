@@ -251,3 +251,33 @@ def test_fused_linear_packs_its_weight_once_and_repacks_after_an_update():
         assert g._packed is None and set(g.state_dict()) == {"weight", "bias"}
         assert torch.equal(g(x), f(x))
     assert torch.allclose(f(x.float().to(torch.bfloat16)).float(), f(x).float())  # grad on: plain torch path
+
+
+@pytest.mark.parametrize("shape, size", [((2, 6, 5, 7, 4), (10, 14, 8)), ((1, 3, 20, 20, 20), (40, 40, 40)),
+                                         ((1, 2, 5, 6, 7), (11, 6, 3)), ((1, 1, 1, 3, 2), (4, 5, 2))])
+def test_resize_trilinear_equals_interpolate(shape, size):
+    """Up, down, odd and unchanged axis sizes: the three matrix products = ``F.interpolate`` (align_corners=False)."""
+    from graspfactory.models.vgn.model import resize_trilinear
+
+    x = torch.randn(*shape)
+    ref = torch.nn.functional.interpolate(x, size=size, mode="trilinear", align_corners=False)
+    got = resize_trilinear(x, size)
+    assert got.shape == ref.shape and got.is_contiguous()
+    assert torch.allclose(got, ref, atol=1e-6), (got - ref).abs().max()
+
+
+def test_vgn_inference_copy_runs_heads_before_the_last_upsampling_and_keeps_the_first_conv_fp32():
+    from graspfactory.models.precision import _NATIVE_COPIES
+    from graspfactory.models.registry import build_model
+
+    torch.manual_seed(1)
+    m = build_model("vgn", "lite").eval()
+    x = torch.rand(1, 1, 40, 40, 40)
+    bf = m.infer({"tsdf": x}, "bf16")
+    net = _NATIVE_COPIES[m][1]
+    assert net.encoder[0].weight.dtype == torch.float32  # one input channel: fp32 kernel is the faster one
+    assert net.encoder[1].weight.dtype == net.heads_merged.weight.dtype == torch.bfloat16
+    ref = m.infer({"tsdf": x}, "fp32")
+    assert all(bf[k].shape == ref[k].shape for k in ref)
+    assert torch.allclose(bf["quality"], ref["quality"], atol=0.02)
+    assert torch.allclose(bf["rotation"].norm(dim=1), torch.ones(1, 40, 40, 40), atol=1e-5)
