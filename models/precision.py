@@ -9,9 +9,9 @@
   voxel networks.
 * any other CPU: fp32 (bf16 would be emulated and slower).
 
-Models with ``native_reduced`` (the image and voxel networks) run the reduced path on a cached copy whose
-weights are in the reduced dtype, rewritten for inference (BatchNorm folded, activations fused), instead of
-under autocast; see :class:`FastInference`.
+Models with ``uses_inference_copy`` (the image and voxel networks) run every plan on a cached copy rewritten
+for inference (BatchNorm folded, activations fused, layers composed) whose weights are in the plan's dtype —
+for a reduced plan instead of autocast; see :class:`FastInference`.
 
 ``fp32`` / ``bf16`` / ``fp16`` force a path (``fp16`` only on CUDA). The resolved :class:`PrecisionPlan`
 is recorded in the predictions' provenance (``Predictions.provenance``) so a benchmark row says what ran.
@@ -207,8 +207,9 @@ def fold_batchnorm(conv: torch.nn.Module, bn: torch.nn.Module) -> torch.nn.Modul
     return fuse_conv_bn_eval(conv.eval(), bn.eval(), transpose=transpose)
 
 
-#: model → (key of its parameters' storage and versions, the native-dtype inference copy); see FastInference
-_NATIVE_COPIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: model → {(precision, device type, channels_last): (key of its parameters' storage and versions, the inference
+#: copy)}; see FastInference
+_INFERENCE_COPIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _weights_key(module: torch.nn.Module, plan: PrecisionPlan) -> tuple:
@@ -224,16 +225,17 @@ class FastInference:
     ``conv_net`` (class attribute): True for image / voxel networks, which get ``channels_last`` conv
     weights and inputs on the fast path. ``last_plan`` holds the plan of the latest ``infer`` / ``inference``.
 
-    ``native_reduced`` (class attribute): on a reduced-precision plan, :meth:`infer` runs a cached copy of the
-    model whose weights *are* in the plan's dtype (and layout), with BatchNorm folded into the convolutions by
-    :meth:`fuse_for_inference`, on inputs cast to that dtype, without autocast. Autocast would recast every
-    weight on every call and round-trip the activations through fp32 around the ops it keeps in fp32
-    (LayerNorm, BatchNorm, residual adds); the copy does neither. The copy is rebuilt when any parameter or
-    buffer changes (storage or in-place version), so training between predictions is seen.
+    ``uses_inference_copy`` (class attribute): :meth:`infer` runs a cached copy of the model rewritten by
+    :meth:`fuse_for_inference` (BatchNorm folded into the convolutions, activations and residual adds fused,
+    layers composed) whose weights *are* in the plan's dtype (and layout), on inputs cast to that dtype, without
+    autocast — one copy per plan (fp32 too: the rewrites alone make the fp32 path 1.3–2.8× faster on CPU).
+    Autocast would recast every weight on every call and round-trip the activations through fp32 around the ops
+    it keeps in fp32 (LayerNorm, BatchNorm, residual adds); the copy does neither. A copy is rebuilt when any
+    parameter or buffer changes (storage or in-place version), so training between predictions is seen.
     """
 
     conv_net: bool = False
-    native_reduced: bool = False
+    uses_inference_copy: bool = False
     #: submodules (``get_submodule`` names, after :meth:`fuse_for_inference`) the native copy keeps in float32:
     #: layers whose reduced-precision kernel is slower than the fp32 one (VGN's one-channel first convolution)
     float32_modules: tuple[str, ...] = ()
@@ -261,14 +263,16 @@ class FastInference:
 
     def fuse_for_inference(self) -> None:
         """Rewrite this (eval, no-grad) copy for inference in place: fold BatchNorm into the convolutions
-        (see :func:`fold_batchnorm`). Called on the native-dtype copy only, never on the trained model.
-        The default does nothing; models with ``native_reduced`` override it."""
+        (see :func:`fold_batchnorm`). Called on the inference copy only, never on the trained model.
+        The default does nothing; models with ``uses_inference_copy`` override it."""
 
-    def native_copy(self, plan: PrecisionPlan) -> torch.nn.Module:
-        """The cached inference copy for ``plan`` (see the class doc): eval, no grad, BatchNorm folded,
-        floating parameters and buffers in ``plan.dtype``, conv weights in channels_last when the plan says so."""
+    def inference_copy(self, plan: PrecisionPlan) -> torch.nn.Module:
+        """The cached inference copy for ``plan`` (see the class doc): eval, no grad, rewritten by
+        :meth:`fuse_for_inference`, floating parameters and buffers in ``plan.dtype`` (but
+        :attr:`float32_modules`), conv weights in channels_last when the plan says so."""
         key = _weights_key(self, plan)  # type: ignore[arg-type]
-        got = _NATIVE_COPIES.get(self)
+        copies = _INFERENCE_COPIES.setdefault(self, {})
+        got = copies.get(key[:3])
         if got is not None and got[0] == key:
             return got[1]
         net = copy.deepcopy(self)
@@ -281,7 +285,7 @@ class FastInference:
         for p in net.parameters():  # type: ignore[attr-defined]
             if p.dim() in (4, 5):
                 p.data = p.data.contiguous(memory_format=_memory_format(p.dim(), plan.channels_last and self.conv_net))
-        _NATIVE_COPIES[self] = (key, net)
+        copies[key[:3]] = (key, net)
         return net
 
     @contextlib.contextmanager
@@ -290,7 +294,8 @@ class FastInference:
         plan = self.precision_plan(precision)
         was = self.training  # type: ignore[attr-defined]
         self.eval()  # type: ignore[attr-defined]
-        self._set_memory_format(plan.channels_last)
+        if not self.uses_inference_copy:  # (a copy has its own layout; converting the model would rebuild it)
+            self._set_memory_format(plan.channels_last)
         self.last_plan = plan
         try:
             with torch.no_grad(), plan.autocast():
@@ -300,11 +305,11 @@ class FastInference:
 
     def inference_target(self, plan: PrecisionPlan, batch: dict[str, Any]) -> tuple[torch.nn.Module, dict[str, Any], bool]:
         """What :meth:`infer` runs for ``plan`` (inside :meth:`inference`): ``(module, batch, native)`` — the
-        native-dtype copy and the inputs cast for it (``native`` True, to run with autocast off), or this
+        inference copy and the inputs cast for it (``native`` True, to run with autocast off), or this
         model and the inputs in the plan's memory format. For benchmarks that time the parts of a forward."""
         cl = plan.channels_last and self.conv_net
-        if plan.reduced and self.native_reduced:
-            net = self.native_copy(plan)
+        if self.uses_inference_copy:
+            net = self.inference_copy(plan)
             batch = {k: (v.to(plan.dtype, memory_format=_memory_format(v.dim(), cl) if v.dim() in (4, 5)
                               else torch.preserve_format)
                          if isinstance(v, torch.Tensor) and v.is_floating_point() else v) for k, v in batch.items()}

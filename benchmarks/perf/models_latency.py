@@ -258,7 +258,7 @@ def forward_flops(model: Any, batch: dict[str, Any]) -> int:
 
 def executed_counts(model: Any, batch: dict[str, Any], precision: str) -> dict[str, int]:
     """FLOPs and bytes moved (:func:`op_bytes` summed) of one forward of the network ``infer`` runs for
-    ``precision`` (the native bf16 inference copy on the fast path, with its rewrites), on the inputs as cast
+    ``precision`` (the model's inference copy in that precision, with its rewrites), on the inputs as cast
     for it: ``{"flops", "bytes_read", "bytes_written", "bytes"}``."""
     import torch
 
@@ -277,7 +277,7 @@ def executed_counts(model: Any, batch: dict[str, Any], precision: str) -> dict[s
 
 def layer_rows(model: Any, batch: dict[str, Any], precision: str, peak_gflops: float, rounds: int = 10,
                bandwidth_gbs: float = float("nan")) -> list[dict[str, Any]]:
-    """Per leaf module of the network ``infer`` runs for ``precision`` (the native bf16 copy on the fast path):
+    """Per leaf module of the network ``infer`` runs for ``precision`` (the inference copy in that precision):
     its input shape, fastest time, FLOPs and achieved GFLOP/s, and the share of ``peak_gflops``; the bytes it
     moves (:func:`op_bytes`: parameters and activations read, activations written), its arithmetic intensity,
     the attainable GFLOP/s under the roofline of ``peak_gflops`` and ``bandwidth_gbs``

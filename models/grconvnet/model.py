@@ -89,7 +89,7 @@ class PlanarGraspModel(FastInference, nn.Module):
     outputs = frozenset({"grasps", "rectangles"})  #: values of ``benchmarks.evaluators.Output``
     config: PlanarConfig
     conv_net = True  #: channels_last conv weights and inputs on the fast path (models.precision)
-    native_reduced = True  #: the fast path runs a bf16 copy with BatchNorm folded, no autocast (models.precision)
+    uses_inference_copy = True  #: predictions run a rewritten copy (BatchNorm folded) in the plan's dtype (models.precision)
 
     def fuse_for_inference(self) -> None:
         """``self.net`` → its :class:`~.network.InferenceResnet` (BatchNorm folded, activations fused); called

@@ -244,7 +244,7 @@ class TransCNN(PlanarGraspModel):
 
     def fuse_for_inference(self) -> None:
         """On the inference copy only: GR-ConvNet → its InferenceResnet, the transformer front → its
-        :class:`InferenceFront` (see ``models.precision.FastInference.native_reduced``)."""
+        :class:`InferenceFront` (see ``models.precision.FastInference.uses_inference_copy``)."""
         super().fuse_for_inference()
         self.front = self.front.inference_form()
 

@@ -149,7 +149,7 @@ class VGN(FastInference, nn.Module):
     input_kind = InputKind.TSDF
     outputs = frozenset({"grasps"})  #: values of ``benchmarks.evaluators.Output``
     conv_net = True  #: channels_last_3d conv weights and inputs on the fast path (models.precision)
-    native_reduced = True  #: the fast path runs a copy with bf16 weights, no autocast (models.precision)
+    uses_inference_copy = True  #: predictions run a rewritten copy in the plan's dtype, no autocast (models.precision)
     #: one input channel: oneDNN's bf16 kernel takes 0.50 ms for this layer, its fp32 one 0.16 ms (40³, 2 threads)
     float32_modules = ("encoder.0",)
 
@@ -179,7 +179,7 @@ class VGN(FastInference, nn.Module):
         self.heads_merged: nn.Conv3d | None = None  #: inference copy only: the three heads as one conv
 
     def fuse_for_inference(self) -> None:
-        """On the native-precision inference copy only (``models.precision``): the quality, rotation and width
+        """On the inference copy only (``models.precision``): the quality, rotation and width
         heads as one 6-channel convolution (one pass over the 40³ feature grid instead of three). With 1³ heads
         (the paper's) :meth:`forward` then runs them *before* the last upsampling — a per-voxel linear map
         commutes with trilinear resampling, whose weights sum to 1, so the bias too — on the 20³ grid (8× fewer

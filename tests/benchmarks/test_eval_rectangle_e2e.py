@@ -23,9 +23,9 @@ class _PerfectTargets:
     ``shift`` input pixels along u (the image column)."""
 
     uses_ground_truth = True  # the evaluator hands the truth over (``observe_truth``) before ``predict``
-    # on a bf16 machine ``infer`` would run a cached deep copy of the model (``models.precision.native_copy``), which
+    # on a bf16 machine ``infer`` would run a cached deep copy of the model (``models.precision.FastInference.inference_copy``), which
     # keeps the truth of the first scene; the maps come from the truth, so run ``forward`` itself (autocast only)
-    native_reduced = False
+    uses_inference_copy = False
     turn = False
     shift = 0
 

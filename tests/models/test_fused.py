@@ -1,6 +1,6 @@
 """Inference rewrites equal the networks they replace: fused oneDNN ops, BatchNorm folding, sub-pixel
 transposed convolutions, composed convolutions, GR-ConvNet's InferenceResnet, Trans-CNN's fused blocks and
-front, pre-packed linear weights, the native bf16 copy."""
+front, pre-packed linear weights, the inference copies."""
 
 from __future__ import annotations
 
@@ -135,29 +135,36 @@ def test_transcnn_inference_blocks_equal_the_layer_path():
 
 
 @pytest.mark.parametrize("name", ["grconvnet", "transcnn"])
-def test_native_bf16_copy_is_cached_rebuilt_after_training_and_leaves_the_model_alone(name):
-    from graspfactory.models.precision import _NATIVE_COPIES
+def test_inference_copies_are_cached_per_plan_rebuilt_after_training_and_leave_the_model_alone(name):
     from graspfactory.models.registry import build_model
 
     torch.manual_seed(0)
     m = build_model(name, "lite")
     C = {"depth": 1, "rgb": 3, "rgbd": 4}[m.config.input]
     x = torch.rand(1, C, m.config.input_size, m.config.input_size)
+    with torch.no_grad():
+        truth = m.eval()({"image": x})  # the trained model's own forward, no rewrites
     ref = m.infer({"image": x}, "fp32")
     fast = m.infer({"image": x}, "bf16")
-    copy1 = _NATIVE_COPIES[m][1]
+    bf_plan, fp_plan = m.precision_plan("bf16"), m.precision_plan("fp32")
+    copy1, copy32 = m.inference_copy(bf_plan), m.inference_copy(fp_plan)
+    assert copy1 is not copy32 and copy1 is not m and copy32 is not m
     assert all(p.dtype == torch.bfloat16 for p in copy1.parameters())
+    assert all(p.dtype == torch.float32 for p in copy32.parameters())
     assert all(p.dtype == torch.float32 for p in m.parameters())  # the trained model stays fp32
     for k in ref:
         assert fast[k].dtype == torch.float32
+        assert torch.allclose(ref[k], truth[k], atol=1e-5), (k, (ref[k] - truth[k]).abs().max())  # fp32 copy = model
         assert torch.allclose(fast[k], ref[k], atol=0.05), (k, (fast[k] - ref[k]).abs().max())
     m.infer({"image": x}, "bf16")
-    assert _NATIVE_COPIES[m][1] is copy1  # cached
+    m.infer({"image": x}, "fp32")
+    assert m.inference_copy(bf_plan) is copy1 and m.inference_copy(fp_plan) is copy32  # one cached copy per plan
     with torch.no_grad():  # an in-place update (as an optimizer step) must reach the next prediction
         m.net.heads[0].bias.add_(1.0)
-    after = m.infer({"image": x}, "bf16")
-    assert _NATIVE_COPIES[m][1] is not copy1
+    after, after32 = m.infer({"image": x}, "bf16"), m.infer({"image": x}, "fp32")
+    assert m.inference_copy(bf_plan) is not copy1 and m.inference_copy(fp_plan) is not copy32
     assert np.isclose(float((after["quality"] - fast["quality"]).mean()), 1.0, atol=0.02)
+    assert np.isclose(float((after32["quality"] - ref["quality"]).mean()), 1.0, atol=1e-4)
 
 
 def test_vgn_merged_heads_equal_the_three_heads():
@@ -175,7 +182,7 @@ def test_vgn_merged_heads_equal_the_three_heads():
         ref, got = m({"tsdf": x}), fused({"tsdf": x})
     for k in ref:
         assert torch.allclose(got[k], ref[k], atol=1e-5), k
-    bf = m.infer({"tsdf": x}, "bf16")  # the native bf16 copy (merged heads, channels_last_3d)
+    bf = m.infer({"tsdf": x}, "bf16")  # the bf16 inference copy (merged heads, channels_last_3d)
     assert torch.allclose(bf["quality"], ref["quality"], atol=0.02)
 
 
@@ -267,14 +274,13 @@ def test_resize_trilinear_equals_interpolate(shape, size):
 
 
 def test_vgn_inference_copy_runs_heads_before_the_last_upsampling_and_keeps_the_first_conv_fp32():
-    from graspfactory.models.precision import _NATIVE_COPIES
     from graspfactory.models.registry import build_model
 
     torch.manual_seed(1)
     m = build_model("vgn", "lite").eval()
     x = torch.rand(1, 1, 40, 40, 40)
     bf = m.infer({"tsdf": x}, "bf16")
-    net = _NATIVE_COPIES[m][1]
+    net = m.inference_copy(m.precision_plan("bf16"))
     assert net.encoder[0].weight.dtype == torch.float32  # one input channel: fp32 kernel is the faster one
     assert net.encoder[1].weight.dtype == net.heads_merged.weight.dtype == torch.bfloat16
     ref = m.infer({"tsdf": x}, "fp32")

@@ -82,11 +82,9 @@ def test_layer_table_of_the_fast_path(precision):
     rows = layer_rows(m, {"image": x}, precision, peak_gflops=100.0, rounds=2, bandwidth_gbs=10.0)
     layers = [r for r in rows if not r["layer"].startswith("(")]
     names = {r["layer"] for r in layers}
-    if precision == "bf16":  # the native copy: BatchNorm folded, heads merged
-        assert "net.heads" in names and not any(r["type"] == "BatchNorm2d" for r in layers)
-        assert all(r["dtype"] == "bfloat16" for r in layers)
-    else:
-        assert {"net.heads.0", "net.heads.3"} <= names and any(r["type"] == "BatchNorm2d" for r in layers)
+    # the inference copy of either precision: BatchNorm folded, heads merged, weights in the plan's dtype
+    assert "net.heads" in names and not any(r["type"] == "BatchNorm2d" for r in layers)
+    assert all(r["dtype"] == ("bfloat16" if precision == "bf16" else "float32") for r in layers)
     total = sum(r["gflop"] for r in layers)
     with m.inference(precision) as plan:
         net, inp, _ = m.inference_target(plan, {"image": x})

@@ -139,9 +139,9 @@ def test_fast_path_matches_fp32(name, scene):
     if getattr(m, "conv_net", False):
         assert convs and p16.provenance["channels_last"]
         fmt = torch.channels_last if convs[0].dim() == 4 else torch.channels_last_3d
-        assert all(p.is_contiguous(memory_format=fmt) for p in convs)
-        predict(m, obs, "fp32")  # back to the default layout
-        assert all(p.is_contiguous() for p in convs)
+        net = m.inference_copy(m.precision_plan("bf16"))  # the bf16 copy runs channels_last ...
+        assert all(p.is_contiguous(memory_format=fmt) for p in net.parameters() if p.dim() in (4, 5))
+        assert all(p.is_contiguous() for p in convs)  # ... and the trained model keeps its layout
     else:
         assert not p16.provenance["channels_last"]
     assert m.training  # train mode restored
