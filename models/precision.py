@@ -7,7 +7,8 @@
 * CPU with bf16 matrix units (Intel AMX ``amx_bf16`` or ``avx512_bf16`` in the CPU flags): bf16 autocast
   (``torch.autocast("cpu", dtype=torch.bfloat16)``, oneDNN kernels) + ``channels_last`` for the image and
   voxel networks.
-* any other CPU: fp32 (bf16 would be emulated and slower).
+* any other CPU: fp32 (bf16 would be emulated and slower), + ``channels_last`` for the image and voxel networks
+  (oneDNN's fp32 convolutions too run faster in it: GR-ConvNet 76 → 64 ms; Trans-CNN the same; VGN 3.9 → 4.0 ms).
 
 Models with ``uses_inference_copy`` (the image and voxel networks) run every plan on a cached copy rewritten
 for inference (BatchNorm folded, activations fused, layers composed) whose weights are in the plan's dtype —
@@ -135,7 +136,7 @@ def resolve_precision(requested: str | None = "auto", device: str | torch.device
                       cpu_bf16_units: bool | None = None, cuda_bf16: bool | None = None) -> PrecisionPlan:
     """The plan for ``requested`` on ``device``.
 
-    conv_net : the model is an image / voxel convolutional network (gets channels_last on the fast path).
+    conv_net : the model is an image / voxel convolutional network (gets channels_last on CPU and on CUDA's reduced paths).
     cpu_bf16_units / cuda_bf16 : override what the hardware reports (``None`` = ask it); for tests and
     for a user who knows better. Environment ``GRASPFACTORY_PRECISION`` replaces ``auto`` when set.
     Raises ``ValueError`` naming the allowed values for an unknown precision, and for fp16 on a CPU.
@@ -173,9 +174,10 @@ def resolve_precision(requested: str | None = "auto", device: str | torch.device
         if units:
             return PrecisionPlan("auto", "bf16", "cpu", conv_net, "CPU has bf16 matrix units (AMX / AVX-512-BF16): "
                                  "bf16 autocast" + (" + channels_last" if conv_net else ""))
-        return PrecisionPlan("auto", "fp32", "cpu", False, "CPU without bf16 units (no amx_bf16 / avx512_bf16): fp32")
+        return PrecisionPlan("auto", "fp32", "cpu", conv_net, "CPU without bf16 units (no amx_bf16 / avx512_bf16): fp32"
+                             + (" + channels_last" if conv_net else ""))
     if req == "fp32":
-        return PrecisionPlan("fp32", "fp32", "cpu", False, "fp32 requested")
+        return PrecisionPlan("fp32", "fp32", "cpu", conv_net, "fp32 requested" + (" + channels_last" if conv_net else ""))
     return PrecisionPlan("bf16", "bf16", "cpu", conv_net, "bf16 autocast requested"
                          + ("" if units else " (this CPU has no bf16 units: emulated, slow)"))
 

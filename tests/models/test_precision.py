@@ -36,8 +36,10 @@ def test_auto_on_cpu_with_bf16_units_is_bf16_and_channels_last_for_conv_nets():
 
 def test_auto_on_cpu_without_bf16_units_is_fp32():
     p = resolve_precision("auto", "cpu", conv_net=True, cpu_bf16_units=False)
-    assert (p.precision, p.channels_last, p.reduced) == ("fp32", False, False)
+    assert (p.precision, p.channels_last, p.reduced) == ("fp32", True, False)  # oneDNN's fp32 convs like NHWC too
     assert "no amx_bf16" in p.reason
+    q = resolve_precision("fp32", "cpu", conv_net=False, cpu_bf16_units=True)
+    assert (q.precision, q.channels_last) == ("fp32", False)
 
 
 def test_auto_on_cuda_picks_bf16_where_supported_else_fp16():

@@ -185,7 +185,7 @@ def test_cli_models_train_predict(tiny_store, tmp_path, capsys):
     assert set(data) == {"grasps", "suction", "rectangles", "chosen_effector", "provenance"} and png.stat().st_size > 0
     assert data["provenance"]["precision"] in ("fp32", "bf16") and data["provenance"]["requested"] == "auto"
     assert main(["predict", run, "--data", tiny_store, "--scene", "1", "--precision", "fp32"]) == 0
-    assert "precision fp32 (requested fp32)" in capsys.readouterr().out
+    assert "precision fp32 (requested fp32" in capsys.readouterr().out
     # bad input: one line on stderr, exit code 2
     assert main(["train", "grconvnet", "--data", tiny_store, "--out", run, "--no-progress"]) == 2
     err = capsys.readouterr().err
