@@ -238,7 +238,7 @@ class FastInference:
 
     conv_net: bool = False
     uses_inference_copy: bool = False
-    #: submodules (``get_submodule`` names, after :meth:`fuse_for_inference`) the native copy keeps in float32:
+    #: submodules (``get_submodule`` names, after :meth:`fuse_for_inference`) the inference copy keeps in float32:
     #: layers whose reduced-precision kernel is slower than the fp32 one (VGN's one-channel first convolution)
     float32_modules: tuple[str, ...] = ()
     last_plan: PrecisionPlan | None = None
