@@ -186,6 +186,60 @@ def pad_grid(gripper: GripperSpec, rows: int = 3, levels: int = 5) -> np.ndarray
     return np.array([(y, z) for y in ys for z in zs])
 
 
+def _pad_rays(cast_geom: SceneGeometry, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, width: float,
+              rows: int, levels: int):
+    """Rays from both open pads (at ``width``) across the closing gap, on :func:`pad_grid`'s (y, z) grid:
+    (hits, t (N, 2, G) m with inf where a ray meets no object (the table is no grasp contact), obj (N, 2, G))."""
+    N = len(position)
+    g = pad_grid(gripper, rows, levels)
+    G = len(g)
+    local = np.zeros((2, G, 3))
+    local[0, :, 0], local[1, :, 0] = -width / 2, width / 2
+    local[:, :, 1], local[:, :, 2] = g[:, 0], g[:, 1]
+    origins = position[:, None, None, :] + np.einsum("nij,sgj->nsgi", R, local)  # (N, 2, G, 3)
+    dirs = np.stack([R[:, :, 0], -R[:, :, 0]], axis=1)  # (N, 2, 3): left closes along +x, right along −x
+    dirs = np.broadcast_to(dirs[:, :, None, :], (N, 2, G, 3))
+    h = cast_geom.cast(origins.reshape(-1, 3), dirs.reshape(-1, 3), width)
+    t = h.t.reshape(N, 2, G)
+    obj = h.obj.reshape(N, 2, G)
+    return h, np.where(obj >= 0, t, np.inf), obj
+
+
+#: per-pad classes of :func:`pad_contact_classes`
+PAD_CONTACT_CLASSES = ("none", "interior", "edge", "tip")
+
+
+def pad_contact_classes(geom: SceneGeometry, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
+                        rows: int = 7, levels: int = 13, patch: float = 1e-3) -> np.ndarray:
+    """Where each closing pad first meets the object: (N, 2) int8 indices into :data:`PAD_CONTACT_CLASSES`
+    (left, right pad), from ``rows × levels`` rays per pad on the convex parts, the rays within ``patch`` m of
+    the pad's first hit forming its contact patch.
+
+    * 0 ``none``: the pads do not both meet one object;
+    * 1 ``interior``: some ray of the patch lies inside the grid's border — the object's nearest feature is
+      under the pad face (a facet, an edge or a vertex pressed by the face: the push is along the pad's normal);
+    * 2 ``edge``: the patch lies on the grid's side or root border only (the object reaches past the pad's side);
+    * 3 ``tip``: the patch lies on the tip row only — the fingertips alone reach the object.
+
+    An analysis of the physics labels (``benchmarks/perf/labelers_throughput.py`` prints the trial's held rate
+    per class pair), not a label."""
+    position = np.asarray(position, float)
+    R = np.asarray(R, float)
+    _, t, obj = _pad_rays(geom.convex, gripper, position, R, gripper.max_opening, rows, levels)
+    yi, zi = np.divmod(np.arange(rows * levels), levels)  # pad_grid orders (y, z) row-major over y
+    tip = zi == levels - 1
+    border = (yi == 0) | (yi == rows - 1) | (zi == 0) | tip
+    tmin = t.min(axis=2)  # (N, 2)
+    first = np.take_along_axis(obj, t.argmin(axis=2)[:, :, None], axis=2)[:, :, 0]
+    ok = np.isfinite(tmin).all(axis=1) & (first[:, 0] == first[:, 1])
+    near = (t <= tmin[:, :, None] + patch) & (obj == first[:, :1, None])
+    inner = (near & ~border).any(axis=2)
+    tip_only = (near & tip).any(axis=2) & ~(near & ~tip).any(axis=2)
+    out = np.where(inner, 1, np.where(tip_only, 3, 2)).astype(np.int8)
+    out[~ok] = 0
+    return out
+
+
 def finger_contacts(geom: SceneGeometry, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
                     width: float | None = None, rows: int = 3, levels: int = 5, patch: float = 1e-3,
                     parts: str = "hulls", chord_tol: float = np.inf) -> FingerContacts:
@@ -209,18 +263,8 @@ def finger_contacts(geom: SceneGeometry, gripper: GripperSpec, position: np.ndar
     R = np.asarray(R, float)
     N = len(position)
     w = gripper.max_opening if width is None else float(width)
-    g = pad_grid(gripper, rows, levels)
-    G = len(g)
-    local = np.zeros((2, G, 3))
-    local[0, :, 0], local[1, :, 0] = -w / 2, w / 2
-    local[:, :, 1], local[:, :, 2] = g[:, 0], g[:, 1]
-    origins = position[:, None, None, :] + np.einsum("nij,sgj->nsgi", R, local)  # (N, 2, G, 3)
-    dirs = np.stack([R[:, :, 0], -R[:, :, 0]], axis=1)  # (N, 2, 3): left closes along +x, right along −x
-    dirs = np.broadcast_to(dirs[:, :, None, :], (N, 2, G, 3))
-    h = cast_geom.cast(origins.reshape(-1, 3), dirs.reshape(-1, 3), w)
-    t = h.t.reshape(N, 2, G)
-    obj = h.obj.reshape(N, 2, G)
-    t = np.where(obj >= 0, t, np.inf)  # the table is not a grasp contact
+    h, t, obj = _pad_rays(cast_geom, gripper, position, R, w, rows, levels)
+    G = t.shape[2]
     tmin = t.min(axis=2)  # (N, 2)
     near = t <= tmin[:, :, None] + patch
     near &= np.isfinite(t)

@@ -314,7 +314,9 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
     positive rates beside VGN's, and analytic-vs-physics agreement at the simulated pair friction."""
     from graspfactory.factory.core.payloads import GraspOutcome as O
     from graspfactory.labelers import run_labels
+    from graspfactory.labelers.collision import PAD_CONTACT_CLASSES, pad_contact_classes
     from graspfactory.labelers.physics import CLOSED_OUTCOMES, GraspSimulator
+    from graspfactory.labelers.scene import SceneGeometry
     from graspfactory.labelers.spec import PhysicsSpec
 
     labels = dataclasses.replace(spec.labels, suction=None, graspness=None)
@@ -325,6 +327,7 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "new_s", "new_n", "new_closed", "old_s", "old_n", "old_closed", "old_succ", "new_succ", "fc_free",
         "obj_pos", "objects", "held_vgn")}
     per_scene = []
+    by_contact: dict[str, dict[str, int]] = {}  # pad-contact class pair -> trials, held, analytic, both
     for r in records:
         t, ls = _timeit(run_labels, labels, g, r, np.random.default_rng(r.index))
         G = ls.grasps
@@ -361,6 +364,14 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         idx = np.flatnonzero(ran)
         if len(idx):
             R = np.array([_quat_R(q) for q in G.quat_xyzw[idx]])
+            cls = pad_contact_classes(SceneGeometry(r.scene), g, G.position[idx], R)
+            for c, h, y in zip(cls, ph[idx], an[idx], strict=True):
+                d = by_contact.setdefault("+".join(sorted(PAD_CONTACT_CLASSES[k] for k in c)),
+                                          {"trials": 0, "held": 0, "analytic": 0, "analytic_held": 0})
+                d["trials"] += 1
+                d["held"] += int(h)
+                d["analytic"] += int(y)
+                d["analytic_held"] += int(h and y)
             for key, ps, prev in (("new", labels.grasps.physics, False), ("old", PhysicsSpec.previous(), True)):
                 sim = GraspSimulator(r.scene, g, ps)
                 tt, res = _timeit(sim.run, G.position[idx], R, G.object_index[idx], prev)
@@ -394,6 +405,7 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "false_positive_outcomes": {k[3:]: int(v) for k, v in a.items() if k.startswith("fp_")},
         "force_closure_at_pair_mu_of_free": div(a["fc_free"], a["free"]),
         "objects_with_a_positive": div(a["obj_pos"], a["objects"]),
+        "by_pad_contact": dict(sorted(by_contact.items(), key=lambda kv: -kv[1]["trials"])),
     }
 
 
@@ -433,6 +445,14 @@ def _print_recipe(res: dict[str, Any], load: tuple[float, float, float]) -> None
     print(f"confusion (analytic at the pair mu vs trial held): tp {c['tp']}, fp {c['fp']}, fn {c['fn']}, tn {c['tn']}; "
           "false positives by trial outcome: " + ", ".join(f"{k.lower()} {v}" for k, v in
                                                         sorted(res["false_positive_outcomes"].items())))
+    print("where the pads first meet the object (labelers.collision.pad_contact_classes; interior = under the pad "
+          "face, edge = past its side or root, tip = the tip row only), trials and how the two labels read them:")
+    print(f"  {'pads':20s} {'trials':>7s} {'held':>6s} {'analytic+':>10s} {'held|analytic+':>15s} {'held|analytic-':>15s}")
+    for k, d in res["by_pad_contact"].items():
+        neg = d["trials"] - d["analytic"]
+        print(f"  {k:20s} {d['trials']:7d} {d['held'] / d['trials']:6.2f} {d['analytic']:10d} "
+              f"{d['analytic_held'] / d['analytic'] if d['analytic'] else float('nan'):15.2f} "
+              f"{(d['held'] - d['analytic_held']) / neg if neg else float('nan'):15.2f}")
 
 
 # ------------------------------------------------------------ GraspNet export read by GraspNet's gripper

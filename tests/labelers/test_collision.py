@@ -88,3 +88,33 @@ def test_batched_matches_the_loop_on_random_poses(box_scene, franka):
     a = check_collision(col, franka, pos, R, approach=0.05)
     b = check_collision_loop(col, franka, pos, R, approach=0.05)
     assert np.array_equal(a, b) and 0 < a.sum() < n
+
+
+def test_pad_contact_classes_of_a_box_deep_at_the_tips_and_past_the_pad_side(franka):
+    """A 4 cm cube gripped top-down across x: deep (pads over its faces) → interior; with only the last 1 mm of
+    the fingers below its top edge → tip; a 3 mm plate under the pad's side row only → edge; nothing → none."""
+    from graspfactory.factory.testing.assets import box_asset
+    from graspfactory.factory.testing.labelers import TOP_DOWN, make_state, resting
+    from graspfactory.labelers.collision import PAD_CONTACT_CLASSES, pad_contact_classes
+    from graspfactory.labelers.scene import SceneGeometry
+
+    cls = {name: i for i, name in enumerate(PAD_CONTACT_CLASSES)}
+    cube = box_asset((0.04, 0.04, 0.04))
+    geom = SceneGeometry(make_state([(cube, resting(cube, 0.15, 0.15))]))
+    tip_z = franka.tip_offset  # grasp frame: the fingertips lie tip_offset beyond the centre along the approach
+    deep = [0.15, 0.15, 0.02]
+    tips = [0.15, 0.15, 0.04 + tip_z - 0.002]  # the pad grid's tip row (1 mm short of the tips) 1 mm below the top
+    away = [0.15, 0.28, 0.02]
+    got = pad_contact_classes(geom, franka, np.array([deep, tips, away]), np.repeat(TOP_DOWN[None], 3, axis=0))
+    assert got.shape == (3, 2) and got.dtype == np.int8
+    assert got[0].tolist() == [cls["interior"]] * 2
+    assert got[1].tolist() == [cls["tip"]] * 2
+    assert got[2].tolist() == [cls["none"]] * 2
+    plate = box_asset((0.04, 0.003, 0.04), name="plate")  # thin in y: only one row of rays meets it
+    geom2 = SceneGeometry(make_state([(plate, resting(plate, 0.15, 0.15))]))
+    side = 0.45 * franka.finger_width  # the pad grid's outer row
+    # TOP_DOWN maps grasp y to world −y: put the plate under the grid's outer row
+    got2 = pad_contact_classes(geom2, franka, np.array([[0.15, 0.15 + side, 0.02], [0.15, 0.15, 0.02]]),
+                               np.repeat(TOP_DOWN[None], 2, axis=0))
+    assert got2[0].tolist() == [cls["edge"]] * 2
+    assert got2[1].tolist() == [cls["interior"]] * 2
