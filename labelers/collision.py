@@ -16,6 +16,8 @@ Contacts (:func:`finger_contacts`): rays from each pad's inner face towards the 
 slides, so the contact-derived width is ``w − t_left − t_right``. Rays hit the objects' convex parts (the
 shapes FCL and MuJoCo collide). The contact pair is taken on the matched pad line of least μ* where one exists
 (see :func:`finger_contacts`), else each finger's centroid of its rays within ``patch`` of its first hit.
+:func:`pad_contact_classes` says where on each pad that first hit lies (under the face, at its side or root
+border, on the tip row only): an analysis of where the analytic and physics labels part.
 """
 
 from __future__ import annotations
