@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspfactory.labelers.gripper import GripperSpec
-from graspfactory.labelers.scene import SceneGeometry
+from graspfactory.labelers.scene import RayHits, SceneGeometry
 
 
 def _fcl():
@@ -189,7 +189,7 @@ def pad_grid(gripper: GripperSpec, rows: int = 3, levels: int = 5) -> np.ndarray
 
 
 def _pad_rays(cast_geom: SceneGeometry, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, width: float,
-              rows: int, levels: int):
+              rows: int, levels: int) -> tuple[RayHits, np.ndarray, np.ndarray]:
     """Rays from both open pads (at ``width``) across the closing gap, on :func:`pad_grid`'s (y, z) grid:
     (hits, t (N, 2, G) m with inf where a ray meets no object (the table is no grasp contact), obj (N, 2, G))."""
     N = len(position)
