@@ -6,7 +6,9 @@ plus the agreement of analytic labels with physics outcomes and the positive fra
     python -m graspfactory.benchmarks.perf.labelers_throughput --source primitives # boxes/cylinders/spheres, no assets needed
     python -m graspfactory.benchmarks.perf.labelers_throughput --grasp-recipe vgn-pile --scenes 4
         # the shipped vgn-pile grasp recipe (CoACD, cloud sampling, hold-testing trial) on its own scenes: s/scene,
-        # trials/s beside the previous trial, positive rates beside VGN's, agreement at the simulated friction
+        # trials/s beside the previous trial, positive rates beside VGN's, agreement at the simulated friction,
+        # per pad-contact class (with the trial's own agreement under a 0.5 mm shift), and the best per-class
+        # mu* threshold scored on scenes it was not fitted on (classwise_friction_rule)
     python -m graspfactory.benchmarks.perf.labelers_throughput --graspnet-export out/pile_gn
         # a GraspNet export (graspfactory export graspnet) read with graspnetAPI's gripper model: the share of
         # exported positives with the object between the fingers (>= 10 points) and no point in a finger
@@ -327,7 +329,8 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "new_s", "new_n", "new_closed", "old_s", "old_n", "old_closed", "old_succ", "new_succ", "fc_free",
         "obj_pos", "objects", "held_vgn")}
     per_scene = []
-    by_contact: dict[str, dict[str, int]] = {}  # pad-contact class pair -> trials, held, analytic, both
+    by_contact: dict[str, dict[str, int]] = {}  # pad-contact class pair -> trials, held, analytic, both, shift agree
+    rule_rows: dict[str, list] = {"pair": [], "mu": [], "held": [], "scene": [], "pair_mu": []}  # per trial
     for r in records:
         t, ls = _timeit(run_labels, labels, g, r, np.random.default_rng(r.index))
         G = ls.grasps
@@ -365,13 +368,19 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         if len(idx):
             R = np.array([_quat_R(q) for q in G.quat_xyzw[idx]])
             cls = pad_contact_classes(SceneGeometry(r.scene), g, G.position[idx], R)
-            for c, h, y in zip(cls, ph[idx], an[idx], strict=True):
-                d = by_contact.setdefault("+".join(sorted(PAD_CONTACT_CLASSES[k] for k in c)),
-                                          {"trials": 0, "held": 0, "analytic": 0, "analytic_held": 0})
+            pair_keys = ["+".join(sorted(PAD_CONTACT_CLASSES[k] for k in c)) for c in cls]
+            for key, h, y in zip(pair_keys, ph[idx], an[idx], strict=True):
+                d = by_contact.setdefault(key, {"trials": 0, "held": 0, "analytic": 0, "analytic_held": 0,
+                                                "shift_agree": 0})
                 d["trials"] += 1
                 d["held"] += int(h)
                 d["analytic"] += int(y)
                 d["analytic_held"] += int(h and y)
+            rule_rows["pair"] += pair_keys
+            rule_rows["mu"] += G.min_mu[idx].astype(float).tolist()
+            rule_rows["held"] += ph[idx].tolist()
+            rule_rows["scene"] += [r.index] * len(idx)
+            rule_rows["pair_mu"] += np.maximum(fr, g.friction)[idx].tolist()
             for key, ps, prev in (("new", labels.grasps.physics, False), ("old", PhysicsSpec.previous(), True)):
                 sim = GraspSimulator(r.scene, g, ps)
                 tt, res = _timeit(sim.run, G.position[idx], R, G.object_index[idx], prev)
@@ -383,8 +392,10 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
                     d = np.random.default_rng(r.index).normal(size=(len(idx), 3))
                     d *= SHIFT / np.linalg.norm(d, axis=1, keepdims=True)
                     moved = sim.run(G.position[idx] + d, R, G.object_index[idx])
-                    acc["self_agree"] = acc.get("self_agree", 0) + int(
-                        ((moved.outcome == O.SUCCESS) == (res.outcome == O.SUCCESS)).sum())
+                    same = (moved.outcome == O.SUCCESS) == (res.outcome == O.SUCCESS)
+                    acc["self_agree"] = acc.get("self_agree", 0) + int(same.sum())
+                    for key, sa in zip(pair_keys, same, strict=True):
+                        by_contact[key]["shift_agree"] += int(sa)
     a = acc
     div = lambda x, y: x / y if y else float("nan")  # noqa: E731
     return {
@@ -406,7 +417,58 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "force_closure_at_pair_mu_of_free": div(a["fc_free"], a["free"]),
         "objects_with_a_positive": div(a["obj_pos"], a["objects"]),
         "by_pad_contact": dict(sorted(by_contact.items(), key=lambda kv: -kv[1]["trials"])),
+        "classwise_friction_rule": classwise_friction_rule(
+            np.asarray(rule_rows["pair"], dtype=object), np.asarray(rule_rows["mu"], float),
+            np.asarray(rule_rows["held"], bool), np.asarray(rule_rows["scene"], np.int64),
+            pair_mu=np.asarray(rule_rows["pair_mu"], float)),
     }
+
+
+#: μ* thresholds :func:`classwise_friction_rule` chooses from (inf: every valid contact pair is positive)
+RULE_THRESHOLDS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0, np.inf)
+
+
+def classwise_friction_rule(pair: np.ndarray, mu: np.ndarray, held: np.ndarray, group: np.ndarray, *,
+                            folds: int = 5, pair_mu: float | np.ndarray = 1.0) -> dict[str, Any]:
+    """How far an analytic label that knows where the pads meet the object could get: per pad-contact class pair
+    a μ* threshold (from :data:`RULE_THRESHOLDS`) chosen on ``folds − 1`` folds of the scenes and scored on the
+    remaining one (folds by ``group`` mod ``folds``: whole scenes, so no scene is scored by a rule fitted on it).
+
+    pair : (N,) class-pair keys; mu : (N,) μ* (inf: no antipodal pair); held : (N,) bool trial outcome;
+    group : (N,) scene index; pair_mu : scalar or (N,) friction the trial simulated (the plain rule's threshold,
+    and the threshold of a class pair no training fold has). Returns the cross-validated agreement, the agreement
+    of the rule fitted on every trial (in-sample: an upper bound for any rule of this form), the thresholds fitted
+    on every trial, and the agreement of the plain rule μ* <= ``pair_mu`` on the same trials."""
+    pair, mu, held, group = np.asarray(pair, dtype=object), np.asarray(mu, float), np.asarray(held, bool), \
+        np.asarray(group)
+    base = np.broadcast_to(np.asarray(pair_mu, float), mu.shape)
+    th_grid = np.asarray(RULE_THRESHOLDS, float)
+
+    def fit(m: np.ndarray) -> dict[str, float]:
+        out = {}
+        for k in sorted(set(pair[m].tolist())):
+            sel = m & (pair == k)
+            hits = [int(((mu[sel] <= t) == held[sel]).sum()) for t in th_grid]
+            out[k] = float(th_grid[int(np.argmax(hits))])  # ties: the smallest threshold
+        return out
+
+    def predict(th: dict[str, float]) -> np.ndarray:
+        return mu <= np.array([th.get(k, b) for k, b in zip(pair, base, strict=True)], float) + 1e-6
+
+    n = len(held)
+    if n == 0:
+        return {"trials": 0, "cv_agreement": float("nan"), "in_sample_agreement": float("nan"), "thresholds": {},
+                "plain_agreement": float("nan"), "folds": folds}
+    fold = np.asarray(group, np.int64) % folds
+    cv = np.zeros(n, bool)
+    for f in range(folds):
+        test = fold == f
+        if test.any():
+            cv[test] = predict(fit(~test))[test]
+    th = fit(np.ones(n, bool))
+    return {"trials": n, "folds": folds, "cv_agreement": float((cv == held).mean()),
+            "in_sample_agreement": float((predict(th) == held).mean()), "thresholds": th,
+            "plain_agreement": float(((mu <= base + 1e-6) == held).mean())}
 
 
 def _quat_R(q: np.ndarray) -> np.ndarray:
@@ -447,12 +509,23 @@ def _print_recipe(res: dict[str, Any], load: tuple[float, float, float]) -> None
                                                         sorted(res["false_positive_outcomes"].items())))
     print("where the pads first meet the object (labelers.collision.pad_contact_classes; interior = under the pad "
           "face, edge = past its side or root, tip = the tip row only), trials and how the two labels read them:")
-    print(f"  {'pads':20s} {'trials':>7s} {'held':>6s} {'analytic+':>10s} {'held|analytic+':>15s} {'held|analytic-':>15s}")
+    print(f"  {'pads':20s} {'trials':>7s} {'held':>6s} {'analytic+':>10s} {'held|analytic+':>15s} {'held|analytic-':>15s}"
+          f" {'agree':>6s} {'shift-agree':>12s}")
     for k, d in res["by_pad_contact"].items():
         neg = d["trials"] - d["analytic"]
+        agree = d["analytic_held"] + neg - (d["held"] - d["analytic_held"])
         print(f"  {k:20s} {d['trials']:7d} {d['held'] / d['trials']:6.2f} {d['analytic']:10d} "
               f"{d['analytic_held'] / d['analytic'] if d['analytic'] else float('nan'):15.2f} "
-              f"{(d['held'] - d['analytic_held']) / neg if neg else float('nan'):15.2f}")
+              f"{(d['held'] - d['analytic_held']) / neg if neg else float('nan'):15.2f} "
+              f"{agree / d['trials']:6.3f} {d.get('shift_agree', 0) / d['trials']:12.3f}")
+    print("  (agree: the analytic label vs the trial; shift-agree: the trial vs itself with the grasp centre moved "
+          f"{SHIFT * 1e3:.1f} mm — how far the outcome is decided by where the grasp is)")
+    cr = res.get("classwise_friction_rule")
+    if cr and cr["trials"]:
+        th = ", ".join(f"{k} {v:g}" for k, v in sorted(cr["thresholds"].items()))
+        print(f"a mu* threshold per pad-contact class pair (fitted on {cr['folds'] - 1}/{cr['folds']} of the scenes, "
+              f"scored on the rest): {cr['cv_agreement']:.3f} agree (fitted on every trial: "
+              f"{cr['in_sample_agreement']:.3f}; plain mu* <= pair mu: {cr['plain_agreement']:.3f}); thresholds: {th}")
 
 
 # ------------------------------------------------------------ GraspNet export read by GraspNet's gripper
