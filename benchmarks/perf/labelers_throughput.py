@@ -329,8 +329,8 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "new_s", "new_n", "new_closed", "old_s", "old_n", "old_closed", "old_succ", "new_succ", "fc_free",
         "obj_pos", "objects", "held_vgn")}
     per_scene = []
-    by_contact: dict[str, dict[str, int]] = {}  # pad-contact class pair -> trials, held, analytic, both, shift agree
-    rule_rows: dict[str, list] = {"pair": [], "mu": [], "held": [], "scene": [], "pair_mu": []}  # per trial
+    # one entry per trial: pad-contact class pair, μ*, the pair friction simulated, held, scene, held again when shifted
+    per_trial: dict[str, list] = {"pair": [], "mu": [], "pair_mu": [], "held": [], "scene": [], "shift_same": []}
     for r in records:
         t, ls = _timeit(run_labels, labels, g, r, np.random.default_rng(r.index))
         G = ls.grasps
@@ -353,7 +353,8 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         ran = G.physics != O.NOT_RUN
         acc["trials"] += int(ran.sum())
         fr = np.array([r.scene.assets[k].friction if k >= 0 else 0.0 for k in G.object_index])
-        an = G.min_mu <= np.maximum(fr, g.friction) + 1e-6
+        pair_mu = np.maximum(fr, g.friction)
+        an = G.min_mu <= pair_mu + 1e-6
         acc["fc_free"] += int((an & free).sum())
         acc["objects"] += len(r.scene.assets)
         acc["obj_pos"] += len(set(G.object_index[G.success].tolist()) - {-1})
@@ -368,19 +369,11 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         if len(idx):
             R = np.array([_quat_R(q) for q in G.quat_xyzw[idx]])
             cls = pad_contact_classes(SceneGeometry(r.scene), g, G.position[idx], R)
-            pair_keys = ["+".join(sorted(PAD_CONTACT_CLASSES[k] for k in c)) for c in cls]
-            for key, h, y in zip(pair_keys, ph[idx], an[idx], strict=True):
-                d = by_contact.setdefault(key, {"trials": 0, "held": 0, "analytic": 0, "analytic_held": 0,
-                                                "shift_agree": 0})
-                d["trials"] += 1
-                d["held"] += int(h)
-                d["analytic"] += int(y)
-                d["analytic_held"] += int(h and y)
-            rule_rows["pair"] += pair_keys
-            rule_rows["mu"] += G.min_mu[idx].astype(float).tolist()
-            rule_rows["held"] += ph[idx].tolist()
-            rule_rows["scene"] += [r.index] * len(idx)
-            rule_rows["pair_mu"] += np.maximum(fr, g.friction)[idx].tolist()
+            per_trial["pair"] += ["+".join(sorted(PAD_CONTACT_CLASSES[k] for k in c)) for c in cls]
+            per_trial["mu"] += G.min_mu[idx].astype(float).tolist()
+            per_trial["pair_mu"] += pair_mu[idx].tolist()
+            per_trial["held"] += ph[idx].tolist()
+            per_trial["scene"] += [r.index] * len(idx)
             for key, ps, prev in (("new", labels.grasps.physics, False), ("old", PhysicsSpec.previous(), True)):
                 sim = GraspSimulator(r.scene, g, ps)
                 tt, res = _timeit(sim.run, G.position[idx], R, G.object_index[idx], prev)
@@ -394,10 +387,18 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
                     moved = sim.run(G.position[idx] + d, R, G.object_index[idx])
                     same = (moved.outcome == O.SUCCESS) == (res.outcome == O.SUCCESS)
                     acc["self_agree"] = acc.get("self_agree", 0) + int(same.sum())
-                    for key, sa in zip(pair_keys, same, strict=True):
-                        by_contact[key]["shift_agree"] += int(sa)
+                    per_trial["shift_same"] += same.tolist()
     a = acc
     div = lambda x, y: x / y if y else float("nan")  # noqa: E731
+    pair = np.asarray(per_trial["pair"], dtype=object)
+    mu, pmu = np.asarray(per_trial["mu"], float), np.asarray(per_trial["pair_mu"], float)
+    held, same = np.asarray(per_trial["held"], bool), np.asarray(per_trial["shift_same"], bool)
+    analytic = mu <= pmu + 1e-6
+    by_contact = {}  # pad-contact class pair -> trials, held, analytic, both, shift agree
+    for k in set(pair.tolist()):
+        m = pair == k
+        by_contact[k] = {"trials": int(m.sum()), "held": int(held[m].sum()), "analytic": int(analytic[m].sum()),
+                         "analytic_held": int((analytic & held)[m].sum()), "shift_agree": int(same[m].sum())}
     return {
         "spec": spec.name, "scenes": len(records), "decomposition": spec.objects.decomposition.method,
         "scene_s_mean": float(np.mean(per_scene)) if per_scene else float("nan"),
@@ -418,9 +419,7 @@ def grasp_recipe(spec: Any, records: list) -> dict[str, Any]:
         "objects_with_a_positive": div(a["obj_pos"], a["objects"]),
         "by_pad_contact": dict(sorted(by_contact.items(), key=lambda kv: -kv[1]["trials"])),
         "classwise_friction_rule": classwise_friction_rule(
-            np.asarray(rule_rows["pair"], dtype=object), np.asarray(rule_rows["mu"], float),
-            np.asarray(rule_rows["held"], bool), np.asarray(rule_rows["scene"], np.int64),
-            pair_mu=np.asarray(rule_rows["pair_mu"], float)),
+            pair, mu, held, np.asarray(per_trial["scene"], np.int64), pair_mu=pmu),
     }
 
 
