@@ -20,8 +20,10 @@ a 1 cm plate) and squeeze until they stop under the force limit; lift ``lift`` m
 (>= 0.5 s), hold ``hold_time`` (>= 0.25 s), optionally shake, and classify
 (:class:`factory.core.payloads.GraspOutcome`). Friction does not creep: MuJoCo's noslip solver runs
 ``PhysicsSpec.noslip`` iterations per step, so a held grasp stays held however long the hold (a 2 s hold gives
-the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008) wins over the objects' by their solmix
-(:data:`PAD_SOLMIX`); the pair friction is MuJoCo's ``max(pad, object)`` — the pads' 0 leaves each object's own.
+the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`PAD_SOLREF`) wins over the objects'
+0.02 through explicit contact pairs (:func:`add_pad_pairs`: one ``<pair>`` per pad and table/object geom, carrying the
+pads' solref/solimp); the pair friction is MuJoCo's own ``max(pad, object)`` — the pads' 0 leaves each object's own.
+Pairs mean the same on MuJoCo 3.x and 4.x (4.1 removed ``geom/solmix``, which did this before).
 
 * ``NO_CONTACT`` — closed on nothing (or to under 10 % of the max opening, VGN's test);
   ``OBJECT_EJECTED`` when, in addition, the target object was pushed more than 2 cm;
@@ -52,9 +54,13 @@ from graspfactory.labelers.spec import PhysicsSpec
 
 HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
 PARK = np.array([0.0, 0.0, 2.0])  #: where the hand waits between trials (far above the table), m
-#: Pad solmix: MuJoCo mixes two geoms' solref/solimp weighted by solmix; this weight makes the pads' values win
-#: (0.99999 of the mix) where the default 1 would average the pads' 0.008 with an object's 0.02 into 0.014.
-PAD_SOLMIX = 1e5
+#: The pads' contact softness (``solref``: time constant s, damping ratio) and impedance (``solimp``). Where a pad meets
+#: an object these win (:func:`add_pad_pairs`); MuJoCo's default mixing would average the 0.008 with an object's 0.02
+#: into 0.014.
+PAD_SOLREF = (0.008, 1.0)
+PAD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+#: Pad friction besides sliding: torsional (m) and rolling (m).
+PAD_TORSIONAL, PAD_ROLLING = 0.005, 0.0001
 #: Mass and inertia factor of a frozen object (:meth:`GraspSimulator._isolate`): heavy enough to stay put, light
 #: enough for the noslip solver (10⁴ made pile trials diverge with noslip on; 10³ gives the outcomes of isolate 0).
 FROZEN_MASS_SCALE = 1e3
@@ -127,8 +133,9 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
         f.add_joint(name=f"gf_finger_{side}_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[-sgn, 0, 0],
                     range=[0, half_open], damping=5.0, armature=0.01)
         f.add_geom(name=f"gf_finger_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(),
-                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), 0.005, 0.0001], condim=4,
-                   solref=[0.008, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0], solmix=PAD_SOLMIX, contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
+                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), PAD_TORSIONAL, PAD_ROLLING],
+                   condim=4, solref=list(PAD_SOLREF), solimp=list(PAD_SOLIMP), contype=HAND_CONTYPE,
+                   conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
         a = spec.add_actuator(name=f"gf_finger_{side}_act", target=f"gf_finger_{side}_joint",
                               trntype=mujoco.mjtTrn.mjTRN_JOINT)
         a.set_to_position(kp=kp, kv=20.0)
@@ -141,6 +148,37 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
     spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="gf_target", name2="gf_hand",
                       objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.01, 1.0],
                       data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])  # anchor, relpose pos, quat, torquescale
+    add_pad_pairs(spec)
+
+
+def _collides_with_hand(g) -> bool:
+    return bool((HAND_CONTYPE & int(g.conaffinity)) or (int(g.contype) & HAND_CONAFFINITY))
+
+
+def add_pad_pairs(spec) -> int:
+    """Add one explicit contact ``pair`` between each finger pad and each table/object geom the hand collides with.
+
+    A pair replaces MuJoCo's dynamic contact for those two geoms (same geometry, no duplicate) and carries its own
+    parameters: the pads' ``solref``/``solimp`` (:data:`PAD_SOLREF`, :data:`PAD_SOLIMP`), and the friction MuJoCo's
+    dynamic rule would give — the element-wise larger of the two geoms' (sliding, torsional, rolling) — at the larger
+    condim. Returns the number of pairs. Pairs ignore contype/conaffinity, so freezing an object
+    (:meth:`GraspSimulator._isolate`) leaves it touchable by the pads, as the hand's own filter did."""
+    geoms = list(spec.geoms)
+    pads = [g for g in geoms if g.name in ("gf_finger_left", "gf_finger_right")]
+    hand_prefix = "gf_"
+    n = 0
+    for pad in pads:
+        pf = np.asarray(pad.friction, float)
+        for g in geoms:
+            if g.name.startswith(hand_prefix) or not _collides_with_hand(g):
+                continue
+            gf = np.asarray(g.friction, float)
+            f = np.maximum(pf, gf)
+            spec.add_pair(name=f"{pad.name}__{g.name}", geomname1=pad.name, geomname2=g.name,
+                          condim=max(int(pad.condim), int(g.condim)), solref=list(PAD_SOLREF),
+                          solimp=list(PAD_SOLIMP), friction=[f[0], f[0], f[1], f[2], f[2]])
+            n += 1
+    return n
 
 
 @dataclass(frozen=True)
@@ -270,6 +308,9 @@ class GraspSimulator:
         # contact is ``table_condim`` (3: sliding), which halves the cost of a noslip step
         m.geom_condim[self.geom_object == -1] = min(int(p.table_condim), 6)
         self.obj_geoms = [np.flatnonzero(self.geom_object == k) for k in range(self.K)]
+        # the pad pairs follow the condims just set, as MuJoCo's dynamic rule (the larger of the two) would
+        if m.npair:
+            m.pair_dim[:] = np.maximum(m.geom_condim[m.pair_geom1], m.geom_condim[m.pair_geom2])
         self.ct0, self.ca0 = m.geom_contype.copy(), m.geom_conaffinity.copy()
         self.mass0, self.inertia0, self.gravcomp0 = m.body_mass.copy(), m.body_inertia.copy(), m.body_gravcomp.copy()
         # MuJoCo's constants derived from the masses at compile time (mj_setConst): they must follow a frozen object's

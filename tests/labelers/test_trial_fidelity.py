@@ -11,7 +11,7 @@ from graspfactory.factory.core.frames import frame_from_axes
 from graspfactory.factory.core.payloads import GraspOutcome
 from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, clutter_state, make_record, make_state, resting
 from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
-from graspfactory.labelers.physics import PAD_SOLMIX, GraspSimulator, grasp_trials
+from graspfactory.labelers.physics import PAD_SOLREF, GraspSimulator, grasp_trials
 from graspfactory.labelers.quality import min_friction
 from graspfactory.labelers.samplers import sample_surface_normal
 from graspfactory.labelers.scene import SceneGeometry
@@ -49,7 +49,14 @@ def test_defaults_test_a_hold(sim):
     p = sim.spec
     assert p.lift_time >= 0.5 and p.hold_time >= 0.25 and p.noslip >= 10 and p.close_time >= 0.3
     assert sim.model.opt.noslip_iterations == p.noslip
-    assert np.all(sim.model.geom_solmix[sim.geom_finger > 0] == PAD_SOLMIX)
+    m = sim.model
+    # one explicit pair per pad and table/object geom, with the pads' softness
+    others = np.flatnonzero(sim.geom_object >= -1)
+    assert m.npair == 2 * len(others)
+    pads = set(np.flatnonzero(sim.geom_finger > 0))
+    pairs = {frozenset((int(a), int(b))) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True)}
+    assert pairs == {frozenset((p, o)) for p in pads for o in others.tolist()}
+    assert np.allclose(m.pair_solref, PAD_SOLREF)
 
 
 @pytest.mark.sim
@@ -87,8 +94,10 @@ def test_pads_solref_is_not_averaged_away(sim, franka):
     g = d.contact.geom[:d.ncon]
     pad = np.flatnonzero((sim.geom_finger[g[:, 0]] > 0) | (sim.geom_finger[g[:, 1]] > 0))
     assert len(pad)
-    # MuJoCo mixes solref by solmix weights: the pads' 0.008 wins over the objects' 0.02 (the average was 0.014)
+    # the pad pairs carry the pads' 0.008, not MuJoCo's average with the objects' 0.02 (0.014)
     assert np.allclose(d.contact.solref[pad, 0], 0.008, atol=1e-5)
+    # and the friction MuJoCo's dynamic rule gives (the larger of pad and object: the box's 1.0), at condim 4
+    assert np.allclose(d.contact.friction[pad, :2], 1.0) and np.all(d.contact.dim[pad] == 4)
 
 
 @pytest.mark.sim
