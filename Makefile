@@ -5,13 +5,17 @@ export RAY_USAGE_STATS_ENABLED := 0
 PY := .venv/bin/python
 GF := .venv/bin/graspfactory
 
-.PHONY: setup demo test test-all lint bench clean
+.PHONY: setup demo test test-all lint bench lock clean
 
-setup:                     ## install Debian packages + .venv (idempotent)
+setup:                     ## install Debian packages + .venv from requirements.lock (idempotent)
 	@bash scripts/install.sh
 
+lock:                      ## refresh requirements.lock to the newest versions pyproject.toml allows
+	@bash scripts/lock.sh
+
 demo: setup                ## generate the quickstart dataset into ./out and print what was made
-	$(GF) generate scene_specs/quickstart.yaml --out out/quickstart.zarr --overwrite
+	@$(GF) generate scene_specs/quickstart.yaml --out out/quickstart.zarr --overwrite \
+	  || { $(GF) inspect out/quickstart.zarr; echo "make demo: generate failed (see above)" >&2; exit 1; }
 	$(GF) inspect out/quickstart.zarr
 
 test: setup                ## the default test suite (what CI runs)

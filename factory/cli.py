@@ -27,6 +27,14 @@ from graspfactory.factory.store.writer import StoreError
 from graspfactory.models import cli as models_cli
 from graspfactory.reports import cli as reports_cli
 
+GENERATE_EXIT = """\
+exit status:
+  0  every planned scene was written (or a finished dataset was resumed)
+  1  some scenes failed (recorded in the dataset with stage, reason and seed: see inspect), or none was written
+  2  bad input (spec, option or output location); nothing is written
+
+"""
+
 EPILOG = """\
 examples:
   graspfactory generate scene_specs/quickstart.yaml --out out/quickstart.zarr
@@ -76,7 +84,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
                    progress=not args.quiet, command=sys.argv)
     if args.json:
         print(json.dumps(res.to_dict(), indent=1, sort_keys=True))
-        return 0
+        return _generate_status(res)
     done = res.scenes_written
     per_scene = {k: v / max(1, done + res.failures) for k, v in res.timings.items()}
     print(f"{res.url}: wrote {done} scenes in {res.shards_written} shards"
@@ -89,7 +97,21 @@ def _cmd_generate(args: argparse.Namespace) -> int:
           + (f"; {done / res.wall_s:.2f} scenes/s" if res.wall_s > 0 and done else ""))
     if per_scene:
         print("  time per scene: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in per_scene.items()))
-    return 0
+    return _generate_status(res)
+
+
+def _generate_status(res: Any) -> int:
+    """Exit status of ``generate``: 0 when every planned scene was written, else 1 with the reason on stderr
+    (the failed scenes are recorded in the dataset; ``inspect`` lists them)."""
+    if res.ok:
+        return 0
+    if res.failures:
+        print(f"graspfactory generate: {res.failures} of {res.scenes_planned} scenes failed"
+              f" (by stage: {res.failures_by_stage}); first: {res.first_failure}"
+              f"\n  graspfactory inspect {res.url} lists every failure with its seed and traceback", file=sys.stderr)
+    else:
+        print(f"graspfactory generate: wrote 0 scenes to {res.url}", file=sys.stderr)
+    return 1
 
 
 def _mb(n: float) -> str:
@@ -244,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     g = sub.add_parser("generate", help="generate a dataset from a scene spec (resumes an interrupted run)",
                        description="Generate scenes from SPEC into the dataset at --out. Rerunning resumes.",
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=GENERATE_EXIT + EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     g.add_argument("spec", metavar="SPEC", help="YAML scene spec, e.g. scene_specs/quickstart.yaml")
     g.add_argument("--out", required=True, metavar="URL", help="dataset location: a path or an fsspec URL (s3://…)")
     g.add_argument("--scenes", type=int, metavar="N", help="number of scenes (overrides the spec's scenes); on an "

@@ -38,6 +38,13 @@ class GenerateResult:
     library_s: float
     timings: dict[str, float] = field(default_factory=dict)
     peak_rss_bytes: int = 0
+    #: the first failed scene of this run, "scene I (stage): reason", or "" when none failed
+    first_failure: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """Every planned scene of this run was written, and the run wrote something or resumed a finished one."""
+        return self.failures == 0 and (self.scenes_written > 0 or self.shards_skipped > 0)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -208,6 +215,7 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
     fails: Counter[str] = Counter()
     errors: list[ShardTaskError] = []
     written = scenes = nbytes = peak = 0
+    first = ""
     bar = _progress(n_todo, progress, skipped)
     try:
         for k, res in ex.map(_shard_task, todo, writer, spec, lib, label="shard"):
@@ -223,6 +231,9 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
             peak = max(peak, int(res.get("peak_rss_bytes", 0)))
             timings.update(res.get("timings", {}))
             fails.update(f["stage"] for f in res.get("failures", []))
+            for f in res.get("failures", [])[:1]:
+                if not first:
+                    first = f"scene {f.get('scene_index', '?')} ({f['stage']}): {f.get('reason', '')}"
             if on_shard is not None:
                 on_shard(res)
             bar.update(len(res["planned"]))
@@ -242,7 +253,7 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
         shards_written=written, scenes_written=scenes, failures=sum(fails.values()),
         failures_by_stage=dict(sorted(fails.items())), rejected_objects=len(rejected), objects=len(tuple(lib.assets)),
         bytes_written=nbytes, wall_s=time.perf_counter() - t_start, library_s=library_s,
-        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak)
+        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak, first_failure=first)
 
 
 def _check_output(spec: Any, out: str, overwrite: bool) -> None:

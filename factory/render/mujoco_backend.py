@@ -63,6 +63,10 @@ def _gl_context(width: int, height: int):
             ctx = GLContext(max(int(width), 640), max(int(height), 480))
             ctx.make_current()
             _GL.update(ctx=ctx, backend=name)
+            # registered after the context: atexit runs last-in first-out, so this frees our contexts before the
+            # hook MuJoCo's EGL module registers while creating one (eglTerminate); freed in the other order,
+            # the context's __del__ fails at shutdown with EGL_NOT_INITIALIZED ("Exception ignored in ...")
+            atexit.register(_release)
             return ctx
         except Exception as e:  # noqa: BLE001 - try the next back end
             errors.append(f"{name}: {type(e).__name__}: {e}")
@@ -151,6 +155,7 @@ class MujocoRenderer:
                 self._gl.make_current()
             self._ctx.free()
         self._ctx = None
+        self._gl = None
         self._sm = None
 
     # ---------------------------------------------------------------- render
@@ -214,21 +219,22 @@ class MujocoRenderer:
 _RENDERERS: dict[tuple[int, int], MujocoRenderer] = {}
 
 
-@atexit.register
 def _release() -> None:
-    """Free the contexts before interpreter shutdown (OSMesa's GLContext.__del__ fails once PyOpenGL
-    has been torn down)."""
+    """Free the renderers and the GL context before interpreter shutdown (registered by :func:`_gl_context`):
+    a context left to its ``__del__`` fails once EGL was terminated or PyOpenGL torn down."""
+    atexit.unregister(_release)
     for r in list(_RENDERERS.values()):
         try:
             r.close()
         except Exception:  # noqa: BLE001 - best effort at exit
             pass
     _RENDERERS.clear()
+    _GL.pop("backend", None)
     ctx = _GL.pop("ctx", None)
     if ctx is not None:
         try:
             ctx.free()
-        except Exception:  # noqa: BLE001
+        except Exception:  # noqa: BLE001 - best effort at exit
             pass
 
 

@@ -149,3 +149,37 @@ def test_debug_after_the_subcommand_and_worker_traceback(tmp_path, capsys, monke
         cli.main(["validate", str(tmp_path), "--debug"])
     err = capsys.readouterr().err
     assert "worker traceback" in err and 'File "writer.py", line 1, in write_shard' in err
+
+
+def _gf(*argv: str, tmp_path: pathlib.Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "RAY_USAGE_STATS_ENABLED": "0"}
+    return subprocess.run([sys.executable, "-m", "graspfactory.factory", *argv], capture_output=True, text=True,
+                          timeout=600, cwd=tmp_path, env=env)
+
+
+def _assert_quiet_exit(stderr: str) -> None:
+    """Nothing a user reads as a crash: no traceback, no 'Exception ignored' from a GL context's __del__."""
+    assert "Traceback" not in stderr and "Exception ignored" not in stderr, stderr
+
+
+@pytest.mark.sim
+def test_generate_exits_0_and_quietly_when_every_scene_is_written(tmp_path):
+    r = _gf("generate", str(QUICK), "--out", str(tmp_path / "q.zarr"), "--scenes", "1", "--quiet", tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "wrote 1 scenes" in r.stdout and "failures: 0" in r.stdout
+    _assert_quiet_exit(r.stderr)
+
+
+@pytest.mark.sim
+def test_generate_exits_1_when_scenes_fail_and_says_how_many_and_why(tmp_path):
+    """A settle budget of one step fails every scene at the scene stage: exit 1, 'N of M scenes failed', the stage
+    and the first reason on stderr; the failures are recorded in the dataset (inspect lists them)."""
+    out = tmp_path / "f.zarr"
+    r = _gf("generate", str(QUICK), "--out", str(out), "--scenes", "2", "--quiet", "--set", "layout.settle.max_steps=1",
+            "--set", "layout.settle.min_steps=0", "--set", "layout.max_attempts=1", tmp_path=tmp_path)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "2 of 2 scenes failed" in r.stderr and "'scene': 2" in r.stderr and "did not settle" in r.stderr
+    assert "wrote 0 scenes" in r.stdout
+    _assert_quiet_exit(r.stderr)
+    s = _gf("inspect", str(out), "--json", tmp_path=tmp_path)
+    assert json.loads(s.stdout)["failures"] == 2
