@@ -39,6 +39,8 @@ if [[ ! -x $VENV/bin/python ]]; then
 fi
 PY="$VENV/bin/python"
 pip() { "$PY" -m pip "$@" 2>&1 | { grep -v "^WARNING: Location" || true; }; return "${PIPESTATUS[0]}"; }
+# the editable build's setuptools warnings are noise to a user: shown only when the build fails
+pip_quiet() { local log; log=$(mktemp); "$PY" -m pip "$@" >"$log" 2>&1 || { cat "$log"; rm -f "$log"; return 1; }; rm -f "$log"; }
 
 stamp=$VENV/.graspfactory-installed
 if [[ -f $stamp && $(cat "$stamp") == "$MODE" && ! pyproject.toml -nt $stamp && ! requirements.lock -nt $stamp \
@@ -64,13 +66,13 @@ if [[ $MODE == locked ]]; then
   pip install -q "$(grep '^pip==' requirements.lock)"
   pip install -q "torch==2.13.0"
   pip install -q -r requirements.lock
-  pip install -q --no-deps -e .
+  pip_quiet install -q --no-deps -e .
 else
   pip install -q --upgrade pip
   pip install -q "torch==2.13.0"
-  pip install -q --upgrade --upgrade-strategy eager -e ".[dev]"
+  pip_quiet install -q --upgrade --upgrade-strategy eager -e ".[dev]"
 fi
-"$PY" -m pip check
+"$PY" -m pip check >/dev/null || { "$PY" -m pip check; exit 1; }
 "$PY" -c "import torch, mujoco, open3d, fcl, coacd, zarr, graspfactory.factory.cli"
 echo "$MODE" > "$stamp"
 echo "[install] ready: $VENV ($MODE; $("$PY" -c 'import torch, mujoco; print("torch", torch.__version__, "mujoco", mujoco.__version__)'))"
