@@ -18,7 +18,7 @@ pip=("$tmp/venv/bin/python" -m pip)
   echo "# the rest, then the project with --no-deps). tests/architecture/test_lock.py checks an installed set against it."
   echo "pip==$("$tmp/venv/bin/python" -c 'import pip; print(pip.__version__)')"
   # torch's local CPU build carries the label +cpu; the pin names the release so pip takes the local wheel
-  "${pip[@]}" freeze --exclude graspfactory --exclude pip | sed -E 's/^(torch==[0-9.]+)\+cpu$/\1/' | LC_ALL=C sort -f
+  "${pip[@]}" freeze --all --exclude graspfactory --exclude pip | sed -E 's/^(torch==[0-9.]+)\+cpu$/\1/' | LC_ALL=C sort -f
 } > requirements.lock.tmp
 mv requirements.lock.tmp requirements.lock
 echo "[lock] requirements.lock: $(grep -vc '^#' requirements.lock) packages"
