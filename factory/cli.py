@@ -26,6 +26,7 @@ from graspfactory.factory.core.registry import RegistryError
 from graspfactory.factory.store.writer import StoreError
 from graspfactory.models import cli as models_cli
 from graspfactory.reports import cli as reports_cli
+from graspfactory.reports.viewer import cli as viewer_cli
 
 EPILOG = """\
 examples:
@@ -37,6 +38,7 @@ examples:
   graspfactory inspect data/pile.zarr --json           # the same summary as JSON, for scripts
   graspfactory inspect data/pile.zarr --scene 12 --png scene12.png
   graspfactory validate data/pile.zarr                 # schema and value checks; non-zero exit on any problem
+  graspfactory view data/pile.zarr --scene 12          # the scene in 3-D in the browser (--html out.html: a file)
 
 Rerunning the same generate command resumes: committed shards are skipped; a larger --scenes grows the
 dataset (the spec hash leaves the scene count out). An output that holds a dataset of another spec is
@@ -46,7 +48,7 @@ read them with graspfactory.factory.store.open_dataset(url). Spec keys: docs/SPE
 """
 
 #: Modules whose ``register(subparsers)`` adds sub-commands, in ``--help`` order.
-SUBCOMMAND_MODULES = (models_cli, converters_cli, bench_cli, reports_cli)
+SUBCOMMAND_MODULES = (models_cli, converters_cli, bench_cli, reports_cli, viewer_cli)
 
 
 class UsageError(Exception):
