@@ -80,7 +80,7 @@ class _Cdp:
         self.next_id = 0
         self.events: list[tuple[float, dict[str, Any]]] = []
 
-    def send(self, method: str, params: dict[str, Any] | None = None, timeout: float = 60.0) -> dict[str, Any]:
+    def send(self, method: str, params: dict[str, Any] | None = None, timeout: float = 300.0) -> dict[str, Any]:
         self.next_id += 1
         my = self.next_id
         self.ws.send(json.dumps({"id": my, "method": method, "params": params or {}}))
@@ -180,11 +180,13 @@ def _not_blank(png: bytes) -> bool:
     return bool(a.std() > 8)
 
 
-def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float = 90.0, settle_s: float = 1.5,
-              hide_notifications: bool = True, quiet_s: float = 1.0) -> PageResult:
+def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float = 300.0, settle_s: float = 1.5,
+              hide_notifications: bool = True, quiet_s: float = 1.0,
+              click: tuple[float, float] | None = None) -> PageResult:
     """Load ``url`` in a fresh headless Chromium (own temporary profile), wait for the scene (the embedded data
     decoded, or the websocket's initial burst over: no message for ``quiet_s``), let it draw for ``settle_s`` and
-    take a screenshot of the ``width`` × ``height`` viewport."""
+    take a screenshot of the ``width`` × ``height`` viewport. ``click``: a left click at these CSS pixels once the
+    scene is drawn (before the screenshot), as a person selecting a grasp would."""
     with tempfile.TemporaryDirectory(prefix="gf-chromium-") as profile:
         proc, http = _launch(width, height, profile)
         cdp = None
@@ -212,6 +214,13 @@ def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float 
             data_s = data_t - t0
             draw_t = _wait_drawn(cdp, end)
             cdp.pump(settle_s)
+            if click is not None:
+                for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
+                    cdp.send("Input.dispatchMouseEvent", {"type": kind, "x": float(click[0]), "y": float(click[1]),
+                                                          "button": "left" if kind != "mouseMoved" else "none",
+                                                          "clickCount": 1 if kind != "mouseMoved" else 0})
+                    cdp.pump(0.3)
+                cdp.pump(settle_s)
             if hide_notifications:
                 cdp.send("Runtime.evaluate", {"expression": HIDE_NOTIFICATIONS})
                 cdp.pump(0.2)

@@ -28,7 +28,7 @@ The page shows the table, the objects (their convex parts on a toggle), the fuse
 (toggle), the camera frusta, the labelled grasps drawn as the dataset's gripper at the stored opening — coloured
 by outcome (green held, orange dropped, red collision, grey not run) or, without physics trials, by the friction
 μ* from which they hold — suction cups with their approach axes coloured by score, and with --run the predicted
-grasps (magenta to yellow by score). Served, it has sliders on μ* and the prediction score, filters per outcome and
+grasps (dark magenta to pink by score). Served, it has sliders on μ* and the prediction score, filters per outcome and
 per object, and clicking a grasp or a cup shows its stored row. Layers holding more than --max-grasps /
 --max-suction items show an evenly spaced subset, and the page says so.
 """

@@ -39,8 +39,8 @@ GRIPPER_PARTS: tuple[str, ...] = ("palm", "finger_left", "finger_right")
 
 #: Anchor colours of the score scale (viridis-like, dark violet → teal → yellow), evenly spaced on [0, 1].
 _SCALE = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float64)
-#: Anchors of the predictions' scale (magenta → yellow), so predictions never read as labels.
-_SCALE_PRED = np.array([[120, 20, 140], [200, 40, 160], [250, 120, 90], [255, 210, 40]], dtype=np.float64)
+#: Anchors of the predictions' scale (dark magenta → pink), a hue no label colour uses.
+_SCALE_PRED = np.array([[110, 0, 90], [200, 20, 150], [255, 80, 200], [255, 200, 240]], dtype=np.float64)
 
 _PHYSICS_DROPPED = frozenset(int(o) for o in GraspOutcome) - {int(GraspOutcome.NOT_RUN), int(GraspOutcome.SUCCESS),
                                                               int(GraspOutcome.COLLIDES_ON_APPROACH)}
@@ -170,7 +170,7 @@ def _interp(anchors: np.ndarray, t: np.ndarray) -> np.ndarray:
 def colormap(values: np.ndarray, vmin: float, vmax: float, *, scale: str = "score") -> np.ndarray:
     """(N,) values → (N, 3) uint8 RGB on a perceptual scale from ``vmin`` (dark) to ``vmax`` (bright);
     non-finite values (μ* = inf, NaN) get :data:`NO_VALUE_COLOR`. ``scale``: ``score`` (viridis-like, labels)
-    or ``prediction`` (magenta → yellow, the model's grasps)."""
+    or ``prediction`` (dark magenta → pink, the model's grasps)."""
     anchors = {"score": _SCALE, "prediction": _SCALE_PRED}.get(scale)
     if anchors is None:
         raise ValueError(f"colormap: unknown scale {scale!r}; known: score, prediction")
@@ -346,3 +346,25 @@ def stratified_subsample(classes: np.ndarray, max_items: int) -> np.ndarray:
                 break
     out = [np.flatnonzero(c == v)[subsample(int(counts[j]), int(share[j]))] for j, v in enumerate(values)]
     return np.sort(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
+
+
+def project_look_at(points: np.ndarray, eye: np.ndarray, target: np.ndarray, up: np.ndarray, fov: float,
+                    width: float, height: float) -> np.ndarray:
+    """Pixel coordinates (N, 2) float64 — (x right, y down) from the viewport's top-left corner — of world points
+    (N, 3) m seen by a perspective camera at ``eye`` looking at ``target`` with ``up`` kept up, vertical field of
+    view ``fov`` rad, on a ``width`` × ``height`` px viewport (the browser's camera of the viewer page).
+    Points behind the camera get NaN."""
+    e, t, u = (np.asarray(a, np.float64) for a in (eye, target, up))
+    f = (t - e) / np.linalg.norm(t - e)
+    r = np.cross(f, u)
+    r /= np.linalg.norm(r)
+    v = np.cross(r, f)
+    d = np.asarray(points, np.float64).reshape(-1, 3) - e
+    z = d @ f
+    k = math.tan(fov / 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nx = (d @ r) / (z * k * (width / height))
+        ny = (d @ v) / (z * k)
+    px = np.stack([(nx + 1) / 2 * width, (1 - ny) / 2 * height], axis=1)
+    px[z <= 0] = np.nan
+    return px

@@ -93,7 +93,7 @@ class GraspLayer:
         outcome class in ``outcomes``. ``None`` leaves a filter off."""
         keep = np.ones(len(self), dtype=bool)
         if max_mu is not None:
-            keep &= (self.min_mu <= max_mu) if math.isfinite(max_mu) else np.ones(len(self), bool)
+            keep &= (self.min_mu <= max_mu + 1e-6) if math.isfinite(max_mu) else np.ones(len(self), bool)  # float32 μ*
         if min_score is not None:
             keep &= self.score >= min_score
         if objects is not None:
@@ -120,7 +120,7 @@ class GraspLayer:
         mu = float(self.min_mu[i])
         out.update({
             "object": f"{k}: {object_names[k]}" if 0 <= k < len(object_names) else str(k),
-            "min_mu": mu if math.isfinite(mu) else "inf (never in force closure)",
+            "min_mu": round(mu, 4) if math.isfinite(mu) else "inf (never in force closure)",
             "outcome": G.OUTCOMES[int(self.outcome[i])],
             "trial": GraspOutcome(int(self.physics[i])).name,
             "reason": G.grasp_reason(bool(self.collision[i]), int(self.physics[i]), mu),

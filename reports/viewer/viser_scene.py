@@ -2,7 +2,8 @@
 the GUI that filters it (served page), and the static one-file export.
 
 viser ships its web client inside the wheel as one self-contained ``index.html`` (code, styles and its zstd
-WebAssembly decoder inlined), so the served page and the exported file load with no network at all.
+WebAssembly decoder inlined), so the served page and the exported file load with no network at all. The exported page carries a caption (``#gf-notes``): what is drawn,
+what was left out (subsets) and the colour legend; the served page shows the same in its control panel.
 
 Scene tree (names a test or a user can rely on)::
 
@@ -13,13 +14,13 @@ Scene tree (names a test or a user can rely on)::
     /grasps/labels              labelled grasps: 3 instanced boxes each (palm, left, right finger)
     /grasps/predictions         the model's predicted grasps (with --run)
     /suction/cups, /suction/axes  suction cups and their approach axes
-    /notes                      what was left out (subsampling) and the colour legend, as a label in the scene
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import math
 import pathlib
 import threading
 from collections.abc import Iterator
@@ -42,7 +43,8 @@ class ViewerError(Exception):
 class ViewOptions:
     """What the viewer draws at most per layer (evenly spaced subsets beyond, with a visible note) and the initial
     visibility of the optional layers. ``color_by``: ``outcome`` | ``mu`` | ``auto`` (outcome when the scene had
-    physics trials, else μ*)."""
+    physics trials, else μ*). ``camera_position`` / ``camera_look_at`` (m, world) and ``camera_fov`` (rad,
+    vertical) set the initial view (default: from the front left, looking at the objects' centre, 50°)."""
 
     max_grasps: int = 3000
     max_suction: int = 2000
@@ -50,6 +52,9 @@ class ViewOptions:
     show_tsdf: bool = False
     show_cloud: bool = True
     color_by: str = "auto"
+    camera_position: tuple[float, float, float] | None = None
+    camera_look_at: tuple[float, float, float] | None = None
+    camera_fov: float = math.radians(50.0)
 
     def __post_init__(self) -> None:
         if self.max_grasps < 0 or self.max_suction < 0:
@@ -141,9 +146,14 @@ class SceneViewer:
         m = self.model
         d = max(m.extent, 0.2)
         cam = self.server.initial_camera
-        cam.look_at = tuple(float(x) for x in m.focus)
-        cam.position = tuple(float(x) for x in m.focus + np.array([-0.55, -0.75, 0.75]) * d)
+        o = self.opts
+        look = np.asarray(o.camera_look_at if o.camera_look_at is not None else m.focus, np.float64)
+        pos = np.asarray(o.camera_position if o.camera_position is not None
+                         else m.focus + np.array([-0.45, -0.7, 0.65]) * d, np.float64)
+        cam.look_at = tuple(float(x) for x in look)
+        cam.position = tuple(float(x) for x in pos)
         cam.up = (0.0, 0.0, 1.0)
+        cam.fov = float(o.camera_fov)
 
     def _add_static(self) -> None:
         sc, m = self.server.scene, self.model
@@ -264,7 +274,7 @@ class SceneViewer:
                    "red collision")
         parts = [lab, "suction cups by score: dark 0 → yellow 1"]
         if self.model.predictions is not None:
-            parts.append(f"predictions ({self.model.prediction_source}) by score: magenta low → yellow high")
+            parts.append(f"predictions ({self.model.prediction_source}) by score: dark magenta low → pink high")
         return "; ".join(parts)
 
     def note_text(self) -> str:
@@ -276,10 +286,6 @@ class SceneViewer:
             self._draw_grasps(self.model.labels)
             self._draw_grasps(self.model.predictions)
             self._draw_suction()
-            m = self.model
-            corner = m.table_center + np.array([-m.table_size[0] / 2, -m.table_size[1] / 2, 0.0])
-            self.server.scene.add_label("/notes", self.note_text(), position=tuple(float(x) for x in corner),
-                                        font_screen_scale=0.7, anchor="top-left")
             if "notes" in self._gui:
                 self._gui["notes"].content = self._notes_md()
 
@@ -389,7 +395,22 @@ def export_html(model: SceneModel, options: ViewOptions | None = None) -> tuple[
         html = server.get_scene_serializer().as_html()
     finally:
         stop_server(server)
-    return html, viewer
+    return _with_notes(html, viewer.note_text()), viewer
+
+
+#: The static page's caption: what is drawn, what was left out, the colour legend (the served page shows the same
+#: text in its control panel).
+NOTES_STYLE = ("position:fixed;left:8px;bottom:8px;max-width:52em;background:rgba(255,255,255,0.88);color:#222;"
+               "font:12px/1.4 system-ui,sans-serif;padding:6px 9px;border-radius:4px;z-index:1000;"
+               "white-space:pre-wrap;pointer-events:none;box-shadow:0 1px 3px rgba(0,0,0,0.2)")
+
+
+def _with_notes(html: str, text: str) -> str:
+    import html as _html
+
+    div = f'<div id="gf-notes" style="{NOTES_STYLE}">{_html.escape(text)}</div>'
+    at = html.rfind("</body>")
+    return html[:at] + div + html[at:] if at >= 0 else html + div
 
 
 def write_html(model: SceneModel, out: str | pathlib.Path, options: ViewOptions | None = None,
@@ -425,3 +446,39 @@ def scene_state_summary(viewer: SceneViewer) -> dict[str, Any]:
     for kind, rows in viewer.shown.items():
         out[kind] = {"rows": [int(r) for r in rows]}
     return out
+
+
+def read_embedded_scene(html: str) -> list[dict[str, Any]]:
+    """The scene messages embedded in an exported page (viser's ``.viser`` format inside
+    ``window.__VISER_EMBED_DATA__``), binary arrays as flat numpy arrays — what the browser will draw, for tests
+    and for checking a page without opening it."""
+    import base64
+    import re
+
+    import msgspec
+    import zstandard
+
+    m = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html)
+    if m is None:
+        raise ViewerError("not an exported viewer page: no embedded scene data")
+    raw = base64.b64decode(m.group(1))
+    size = int.from_bytes(raw[:8], "little")
+    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=size)
+    n = int.from_bytes(inner[:8], "little")
+    meta = msgspec.msgpack.decode(inner[8:8 + n])
+    off, bufs = 8 + n, []
+    for length in meta["binaryBufferLengths"]:
+        off += (8 - off % 8) % 8
+        bufs.append(inner[off:off + length])
+        off += length
+
+    def fill(x: Any) -> Any:
+        if isinstance(x, dict):
+            if "__binary_index" in x and "dtype" in x:
+                return np.frombuffer(bufs[x["__binary_index"]], dtype=np.dtype(x["dtype"]))
+            return {k: fill(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [fill(v) for v in x]
+        return x
+
+    return [fill(msg) for _, msg in meta["messages"]]
