@@ -1,5 +1,6 @@
 """Write a whole report: ``report.md``, ``tables/<name>.csv`` and ``.tex``, ``figures/<name>.png`` and ``.svg``,
-``index.html`` — from one or more result sets (pooled: mean ± std over seeds and runs), optionally with
+``index.html`` and ``scenes/<dataset>.html`` (one stored scene of each dataset the results name, drawn by the 3-D
+viewer as a self-contained page) — from one or more result sets (pooled: mean ± std over seeds and runs), optionally with
 delta tables against labelled baselines (``--compare LABEL=DIR``).
 
 Only the HTML page carries the generation time (in its provenance section); md, csv and tex are functions of
@@ -10,8 +11,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import pathlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import jinja2
 
@@ -127,11 +129,50 @@ def render_markdown(tables: Sequence[BuiltTable], skipped: Sequence[str], proven
                                         for p in provenance])
 
 
+def _safe_name(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in str(name)) or "dataset"
+
+
+def scene_pages(sets: Sequence[ResultSet], write: Any, notes: list[str]) -> list[dict[str, str]]:
+    """One 3-D page per dataset the result sets' provenance names with a readable ``url``: its first stored scene,
+    labels only (stored data; nothing is predicted). Written through ``write(rel, text)`` as
+    ``scenes/<dataset>.html``; a dataset that cannot be drawn gets a note instead."""
+    from graspfactory.factory.store import open_dataset
+    from graspfactory.reports.viewer.scene import dataset_scene
+    from graspfactory.reports.viewer.viser_scene import export_html
+
+    pages: dict[str, dict[str, str]] = {}
+    for rs in sets:
+        recorded = rs.meta.get("provenance", {}).get("datasets", {})
+        if not isinstance(recorded, Mapping):
+            continue
+        for name in sorted(recorded, key=str):
+            d = recorded[name]
+            url = d.get("url") if isinstance(d, Mapping) else None
+            if not url or name in pages:
+                continue
+            try:
+                stored = open_dataset(str(url)).scene_indices
+                if not stored:
+                    notes.append(f"scene page of dataset {name}: {url} holds no scene")
+                    continue
+                model = dataset_scene(str(url), stored[0])
+                html, _ = export_html(model)
+            except Exception as e:  # noqa: BLE001 - a moved or unreadable dataset costs its page, not the report
+                notes.append(f"scene page of dataset {name}: {url} could not be drawn ({type(e).__name__}: {e})")
+                continue
+            rel = f"scenes/{_safe_name(name)}.html"
+            write(rel, html)
+            pages[name] = {"dataset": str(name), "title": model.title, "href": rel}
+    return list(pages.values())
+
+
 def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, formats: Sequence[str] | None = None,
                  tables: Sequence[str] | None = None, compare: Sequence[str] = (),
-                 now: _dt.datetime | None = None) -> ReportFiles:
+                 now: _dt.datetime | None = None, scenes: bool = True) -> ReportFiles:
     """Render ``results`` (urls or opened sets) into ``out``. Raises ``ResultsError`` for a bad results dir or
-    option, ``RegistryError`` for an unknown table name."""
+    option, ``RegistryError`` for an unknown table name. ``scenes``: with the HTML page, also write and link one
+    3-D scene page per dataset (:func:`scene_pages`)."""
     fmts = parse_formats(formats)
     pairs = parse_compare(compare)
     sets = [r if isinstance(r, ResultSet) else open_results(str(r)) for r in results]
@@ -176,5 +217,7 @@ def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, fo
                                            figure_notes=fig_notes))
     if "html" in fmts:
         stamp = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y-%m-%d %H:%M:%S %Z")
-        write("index.html", html_r.render_page("Benchmark report", built, pngs, fig_notes, skipped, prov, stamp))
+        pages = scene_pages(sets, write, rep.notes) if scenes and not tables else []
+        write("index.html", html_r.render_page("Benchmark report", built, pngs, fig_notes, skipped, prov, stamp,
+                                               scenes=pages))
     return rep

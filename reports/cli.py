@@ -11,7 +11,8 @@ from graspfactory.reports.tables import TABLES
 
 EPILOG = """\
 examples:
-  graspfactory report results/quick --out report/            # report.md, tables/*.csv|tex, index.html, figures/*.png|svg
+  graspfactory report results/quick --out report/            # report.md, tables/*.csv|tex, index.html, figures/*.png|svg,
+                                                             # scenes/<dataset>.html (one scene in 3-D per dataset)
   graspfactory report results/vgn --out report/ --format tex --table clutter   # one LaTeX table for the paper
   graspfactory report results/vgn results/vgn-run2 --out report/             # mean ± std over both runs
   graspfactory report results/quick --out report/ --compare baseline=results/old  # delta tables
@@ -22,7 +23,8 @@ Renders only what `graspfactory bench` stored; never trains, predicts or scores.
 
 def _cmd_report(args: argparse.Namespace) -> int:
     try:
-        rep = write_report(args.results, args.out, formats=args.format, tables=args.table, compare=args.compare)
+        rep = write_report(args.results, args.out, formats=args.format, tables=args.table, compare=args.compare,
+                           scenes=not args.no_scenes)
     except ResultsError as e:
         sys.stderr.write(f"graspfactory report: {e}\n")
         return 2
@@ -44,4 +46,6 @@ def register(sub) -> None:
                    help=f"only this table (repeatable): {', '.join(TABLES.names())}")
     p.add_argument("--compare", action="append", default=[], metavar="LABEL=DIR",
                    help="also write delta tables against this earlier results directory (repeatable)")
+    p.add_argument("--no-scenes", action="store_true",
+                   help="do not write the 3-D scene page of each dataset (scenes/<dataset>.html, linked from index.html)")
     p.set_defaults(func=_cmd_report)

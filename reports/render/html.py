@@ -61,6 +61,16 @@ Tables: {% for t in tables %}<a href="#tab-{{ t.name }}">{{ t.name }}</a>{% if n
 {% if figure_notes %}
 <p class="notes">{% for s in figure_notes %}{{ s }}{% if not loop.last %}<br>{% endif %}{% endfor %}</p>
 {% endif %}
+{% if scenes %}
+<h2>Scenes in 3-D</h2>
+<p class="notes">One stored scene per dataset, drawn by <code>graspfactory view</code>: the objects, the fused cloud, the
+cameras, the labelled grasps and suction cups. Each page is self-contained: it opens from disk with no server and
+no network.</p>
+<ul>
+{% for s in scenes %}<li><a href="{{ s.href }}">{{ s.dataset }}</a> — {{ s.title }}</li>
+{% endfor %}
+</ul>
+{% endif %}
 <h2>Provenance</h2>
 <p>Generated {{ generated }}.</p>
 {% for p in provenance %}
@@ -99,8 +109,10 @@ def data_uri(png: bytes) -> str:
 
 def render_page(title: str, tables: Sequence[BuiltTable], figures: Sequence[tuple[str, bytes]],
                 figure_notes: Sequence[str], skipped: Sequence[str], provenance: Sequence[Provenance],
-                generated: str) -> str:
+                generated: str, scenes: Sequence[dict[str, str]] = ()) -> str:
+    """``scenes``: links to the scene pages (``dataset``, ``title``, ``href`` relative to the page)."""
     return PAGE.render(title=title, generated=generated, skipped=list(skipped), figure_notes=list(figure_notes),
+                       scenes=list(scenes),
                        tables=[{"name": t.name, "title": t.title, "html": render_table(t),
                                 "notes": list(t.notes.items())} for t in tables],
                        figures=[{"name": n, "src": data_uri(b)} for n, b in figures],

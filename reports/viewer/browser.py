@@ -80,10 +80,14 @@ class _Cdp:
         self.next_id = 0
         self.events: list[tuple[float, dict[str, Any]]] = []
 
-    def send(self, method: str, params: dict[str, Any] | None = None, timeout: float = 300.0) -> dict[str, Any]:
+    def send(self, method: str, params: dict[str, Any] | None = None, timeout: float = 300.0,
+             session: str | None = None) -> dict[str, Any]:
         self.next_id += 1
         my = self.next_id
-        self.ws.send(json.dumps({"id": my, "method": method, "params": params or {}}))
+        msg_out: dict[str, Any] = {"id": my, "method": method, "params": params or {}}
+        if session:
+            msg_out["sessionId"] = session
+        self.ws.send(json.dumps(msg_out))
         end = time.monotonic() + timeout
         while True:
             left = end - time.monotonic()
@@ -107,6 +111,20 @@ class _Cdp:
                 return
             if "method" in msg:
                 self.events.append((time.monotonic(), msg))
+
+    def attach_workers(self) -> None:
+        """Enable network and console events in every worker attached since the last call (viser's websocket
+        lives in a Web Worker, whose traffic the page's own session does not see)."""
+        seen = getattr(self, "_sessions", set())
+        for _, e in list(self.events):
+            if e["method"] == "Target.attachedToTarget":
+                sid = e["params"]["sessionId"]
+                if sid not in seen:
+                    seen.add(sid)
+                    for dom in ("Network", "Runtime"):
+                        self.send(f"{dom}.enable", session=sid)
+                    self.send("Runtime.runIfWaitingForDebugger", session=sid)
+        self._sessions = seen
 
     def close(self) -> None:
         self.ws.close()
@@ -187,13 +205,14 @@ def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float 
     decoded, or the websocket's initial burst over: no message for ``quiet_s``), let it draw for ``settle_s`` and
     take a screenshot of the ``width`` × ``height`` viewport. ``click``: a left click at these CSS pixels once the
     scene is drawn (before the screenshot), as a person selecting a grasp would."""
-    with tempfile.TemporaryDirectory(prefix="gf-chromium-") as profile:
+    with tempfile.TemporaryDirectory(prefix="gf-chromium-", ignore_cleanup_errors=True) as profile:
         proc, http = _launch(width, height, profile)
         cdp = None
         try:
             cdp = _Cdp(_page_ws(http))
             for dom in ("Page", "Runtime", "Log", "Network"):
                 cdp.send(f"{dom}.enable")
+            cdp.send("Target.setAutoAttach", {"autoAttach": True, "waitForDebuggerOnStart": True, "flatten": True})
             cdp.send("Emulation.setDeviceMetricsOverride",
                      {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
             t0 = time.monotonic()
@@ -202,6 +221,7 @@ def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float 
             end = t0 + timeout
             while time.monotonic() < end and data_t is None:
                 cdp.pump(0.05)
+                cdp.attach_workers()
                 if any(e["method"] == "Runtime.consoleAPICalled" and EMBED_READY in _msg_text(e) for _, e in cdp.events):
                     data_t = next(t for t, e in cdp.events if e["method"] == "Runtime.consoleAPICalled"
                                   and EMBED_READY in _msg_text(e))
