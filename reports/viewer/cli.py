@@ -23,6 +23,7 @@ examples:
   graspfactory view data/pile.zarr --scene 3 --html scene3.html   # one self-contained page: no server, no network
   graspfactory view data/pile.zarr --scene 3 --html pages/        # a folder: pages/<dataset>-scene0003.html
   graspfactory view data/pile.zarr --scene 3 --png scene3.png     # a screenshot through headless Chromium
+  graspfactory view data/pile.zarr --scene 3 --png ui.png --served --json   # the served page; timings as JSON
 
 The page shows the table, the objects (their convex parts on a toggle), the fused point cloud, the TSDF surface
 (toggle), the camera frusta, the labelled grasps drawn as the dataset's gripper at the stored opening — coloured
@@ -106,14 +107,23 @@ def _export(args: argparse.Namespace, model: Any, opts: Any, t_load: float) -> i
         p.write_text(html, encoding="utf-8")
         written.append(p)
     t_export = time.perf_counter() - t0
+    page_info: dict[str, Any] = {}
     if args.png:
         from graspfactory.reports.viewer.browser import BrowserError, open_page
+        from graspfactory.reports.viewer.viser_scene import serve, stop_server
 
         with tempfile.TemporaryDirectory() as tmp:
-            page = pathlib.Path(tmp) / "scene.html"
-            page.write_text(html, encoding="utf-8")
             try:
-                res = open_page(page.as_uri(), width=args.width, height=args.height)
+                if args.served:
+                    server, _ = serve(model, opts, port=0)
+                    try:
+                        res = open_page(f"http://127.0.0.1:{server.get_port()}", width=args.width, height=args.height)
+                    finally:
+                        stop_server(server)
+                else:
+                    page = pathlib.Path(tmp) / "scene.html"
+                    page.write_text(html, encoding="utf-8")
+                    res = open_page(page.as_uri(), width=args.width, height=args.height)
             except BrowserError as e:
                 print(f"graspfactory view: error: {e}", file=sys.stderr)
                 return 2
@@ -121,9 +131,13 @@ def _export(args: argparse.Namespace, model: Any, opts: Any, t_load: float) -> i
         png.parent.mkdir(parents=True, exist_ok=True)
         png.write_bytes(res.png)
         written.append(png)
+        page_info = {"served": bool(args.served), "load_s": res.load_s, "data_s": res.data_s, "errors": res.errors,
+                     "external": res.external, "requests": len(res.requests), "ws_frames": res.ws_frames}
+        for e in res.errors:
+            print(f"  page console error: {e}", file=sys.stderr)
     if args.json:
         print(json.dumps({"files": [str(p) for p in written], "notes": viewer.notes, "load_s": t_load,
-                          "export_s": t_export, "shown": {k: len(v) for k, v in viewer.shown.items()}}, indent=1))
+                          "export_s": t_export, "shown": {k: len(v) for k, v in viewer.shown.items()}, "page": page_info}, indent=1))
         return 0
     for line in [*model.notes, *viewer.notes.values()]:
         print(f"  {line}")
@@ -173,6 +187,7 @@ def register(sub: Any) -> None:
     p.add_argument("--html", default=None, metavar="OUT",
                    help="write a self-contained page instead of serving: OUT.html, or a folder")
     p.add_argument("--png", default=None, metavar="OUT.png", help="write a screenshot (headless Chromium) instead")
+    p.add_argument("--served", action="store_true", help="--png of the served page (with its controls) instead")
     p.add_argument("--width", type=int, default=1280, help="--png width, px")
     p.add_argument("--height", type=int, default=800, help="--png height, px")
     p.add_argument("--max-grasps", type=int, default=3000, metavar="K",
