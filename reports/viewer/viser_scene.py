@@ -199,7 +199,7 @@ class SceneViewer:
             return layer.select(min_score=f.min_score)
         rows = layer.select(objects=sorted(f.objects), outcomes=sorted(f.outcomes))
         mu = layer.min_mu[rows]
-        keep = (mu <= f.max_mu + 1e-9) | (np.isinf(mu) & f.show_never)
+        keep = (mu <= f.max_mu + 1e-6) | (np.isinf(mu) & f.show_never)  # float32 μ*
         return rows[keep]
 
     def _draw_grasps(self, layer: GraspLayer | None) -> None:
@@ -346,7 +346,8 @@ class SceneViewer:
             toggle("suction", ["/suction/cups", "/suction/axes"], True)
         with gui.add_folder("Grasps"):
             color = gui.add_dropdown("colour labels by", ("outcome", "mu"), initial_value=f.color_by)
-            mu = gui.add_slider("μ* at most", 0.0, max(self.mu_top, 0.05), 0.05, round(max(self.mu_top, 0.05), 2),
+            top = math.ceil(max(self.mu_top, 0.05) / 0.05 - 1e-4) * 0.05  # the slider's grid holds the largest μ*
+            mu = gui.add_slider("μ* at most", 0.0, round(top, 2), 0.05, round(top, 2),
                                 hint="show grasps in force closure at this friction or less")
             never = gui.add_checkbox("never in force closure", True, hint="grasps with μ* = inf")
             outs = [gui.add_checkbox(name, True) for name in G.OUTCOMES]
@@ -355,7 +356,8 @@ class SceneViewer:
             if m.predictions is not None and len(m.predictions):
                 lo, hi = self.score_range
                 step = max((hi - lo) / 100, 1e-4)
-                score = gui.add_slider("prediction score at least", lo, max(hi, lo + step), step, lo)
+                score = gui.add_slider("prediction score at least", float(lo), float(max(hi, lo + step)), float(step),
+                                       float(lo))
         with gui.add_folder("Grasps on objects", expand_by_default=False):
             objs = {-1: gui.add_checkbox("-1: table / unknown", True)}
             for o in m.objects:
