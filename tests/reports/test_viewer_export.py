@@ -106,3 +106,21 @@ def test_view_command_with_a_baseline_run(one_box_url, tmp_path) -> None:
     (pred,) = _by_name(msgs, "/grasps/predictions", "BatchedMeshesMessage")
     assert pred["props"]["batched_positions"].size % 9 == 0 and pred["props"]["batched_positions"].size > 0
     assert "predictions (antipodal" in out.read_text()
+
+
+def test_controls_hold_any_mu_and_score() -> None:
+    """The sliders' ranges hold the scene's largest μ* and the predictions' scores, wherever they fall."""
+    import dataclasses
+
+    from graspfactory.reports.viewer.scene import prediction_layer
+
+    rec = one_box_record()
+    g = dataclasses.replace(rec.labels.grasps, min_mu=np.array([7.8272786], np.float32))
+    rec = dataclasses.replace(rec, labels=dataclasses.replace(rec.labels, grasps=g))
+    pred = prediction_layer([[0.15, 0.15, 0.05]] * 2, [[1.0, 0, 0, 0]] * 2, [0.05, 0.04], [0.123456, 0.9876])
+    server = make_server()
+    try:
+        v = SceneViewer(server, scene_model(rec, preset("franka"), predictions=pred), ViewOptions(), gui=True)
+        assert v.shown["labels"].tolist() == [0] and v.shown["predictions"].tolist() == [0, 1]
+    finally:
+        stop_server(server)
