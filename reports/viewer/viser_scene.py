@@ -434,8 +434,8 @@ def serve(model: SceneModel, options: ViewOptions | None = None, *, host: str = 
           port: int = 8080) -> tuple[Any, SceneViewer]:
     """Start a viser server showing ``model`` with its GUI; returns ``(server, viewer)``. The server runs in its
     own threads until :func:`stop_server`. ``port`` 0 picks a free port; a busy one moves to the next free one."""
-    if not (0 <= port < 65536) or (0 < port < 1024 and host not in ("127.0.0.1", "localhost")):
-        raise ViewerError(f"--port {port}: use 0 (any free port) or 1024-65535")
+    if not 0 <= port < 65536:
+        raise ViewerError(f"port {port}: must be in 0-65535 (0 picks a free port)")
     server = make_server(host, port)
     viewer = SceneViewer(server, model, options, gui=True)
     return server, viewer
