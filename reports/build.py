@@ -137,11 +137,7 @@ def scene_pages(sets: Sequence[ResultSet], write: Any, notes: list[str]) -> list
     """One 3-D page per dataset the result sets' provenance names with a readable ``url``: its first stored scene,
     labels only (stored data; nothing is predicted). Written through ``write(rel, text)`` as
     ``scenes/<dataset>.html``; a dataset that cannot be drawn gets a note instead."""
-    from graspfactory.factory.store import open_dataset
-    from graspfactory.reports.viewer.scene import dataset_scene
-    from graspfactory.reports.viewer.viser_scene import export_html
-
-    pages: dict[str, dict[str, str]] = {}
+    wanted: dict[str, str] = {}
     for rs in sets:
         recorded = rs.meta.get("provenance", {}).get("datasets", {})
         if not isinstance(recorded, Mapping):
@@ -149,21 +145,29 @@ def scene_pages(sets: Sequence[ResultSet], write: Any, notes: list[str]) -> list
         for name in sorted(recorded, key=str):
             d = recorded[name]
             url = d.get("url") if isinstance(d, Mapping) else None
-            if not url or name in pages:
+            if url and name not in wanted:
+                wanted[name] = str(url)
+    if not wanted:
+        return []
+    from graspfactory.factory.store import open_dataset
+    from graspfactory.reports.viewer.scene import dataset_scene
+    from graspfactory.reports.viewer.viser_scene import export_html
+
+    pages: dict[str, dict[str, str]] = {}
+    for name, url in wanted.items():
+        try:
+            stored = open_dataset(str(url)).scene_indices
+            if not stored:
+                notes.append(f"scene page of dataset {name}: {url} holds no scene")
                 continue
-            try:
-                stored = open_dataset(str(url)).scene_indices
-                if not stored:
-                    notes.append(f"scene page of dataset {name}: {url} holds no scene")
-                    continue
-                model = dataset_scene(str(url), stored[0])
-                html, _ = export_html(model)
-            except Exception as e:  # noqa: BLE001 - a moved or unreadable dataset costs its page, not the report
-                notes.append(f"scene page of dataset {name}: {url} could not be drawn ({type(e).__name__}: {e})")
-                continue
-            rel = f"scenes/{_safe_name(name)}.html"
-            write(rel, html)
-            pages[name] = {"dataset": str(name), "title": model.title, "href": rel}
+            model = dataset_scene(str(url), stored[0])
+            html, _ = export_html(model)
+        except Exception as e:  # noqa: BLE001 - a moved or unreadable dataset costs its page, not the report
+            notes.append(f"scene page of dataset {name}: {url} could not be drawn ({type(e).__name__}: {e})")
+            continue
+        rel = f"scenes/{_safe_name(name)}.html"
+        write(rel, html)
+        pages[name] = {"dataset": str(name), "title": model.title, "href": rel}
     return list(pages.values())
 
 
