@@ -1,8 +1,9 @@
 """Collision of the open hand with the scene, and the contacts its fingers make when they close.
 
-Collision (:func:`check_collision`): the gripper's three boxes (palm, two fingers; see
-``GripperSpec.boxes``) at the open width, each *swept* back ``approach`` m along −z (a box translated
-along one of its own axes sweeps exactly a longer box), against
+Collision (:func:`check_collision`): the gripper's three convex parts (palm, two fingers; see
+``labelers.gripper.collision_parts``: boxes, or Franka's own collision meshes) at the open width, each *swept* back
+``approach`` m along −z (a convex part translated along a line sweeps exactly the hull of its two end positions),
+against
 
 * the table slab (z ∈ [−0.05, 0], table_size) — an exact-in-z, AABB-in-xy numpy test;
 * every object's convex parts (``ObjectAsset.hulls``, the same parts MuJoCo collides) with python-fcl
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspfactory.labelers.gripper import GripperSpec
+from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.scene import RayHits, SceneGeometry
 
 
@@ -49,6 +50,40 @@ def swept_boxes(gripper: GripperSpec, width: float, approach: float) -> tuple[np
         hs.append(h)
         cs.append(c)
     return np.array(hs), np.array(cs)
+
+
+@dataclass(frozen=True)
+class SweptParts:
+    """The open hand's convex parts swept along the approach, grasp frame, m: ``vertices`` one (V, 3) array per part
+    (palm, left, right finger), ``half``/``centre`` (P, 3) their axis-aligned bounding boxes (broad phase)."""
+
+    vertices: tuple[np.ndarray, ...]
+    half: np.ndarray
+    centre: np.ndarray
+
+
+def swept_parts(gripper: GripperSpec, width: float, approach: float) -> SweptParts:
+    """The convex parts of :func:`labelers.gripper.collision_parts` at ``width``, each swept back ``approach`` m."""
+    vs, hs, cs = [], [], []
+    for _, v in collision_parts(gripper, width):
+        if approach > 0:
+            v = np.vstack([v, v - np.array([0.0, 0.0, approach])])
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        vs.append(v)
+        hs.append((hi - lo) / 2)
+        cs.append((hi + lo) / 2)
+    return SweptParts(tuple(vs), np.array(hs), np.array(cs))
+
+
+def _convex_object(v: np.ndarray):  # noqa: ANN202  (an fcl.CollisionObject)
+    """An FCL convex of the hull of ``v`` (V, 3), outward faces (trimesh's hull)."""
+    import trimesh
+
+    fcl = _fcl()
+    h = trimesh.convex.convex_hull(np.asarray(v, float))
+    f = np.asarray(h.faces, np.int64)
+    flat = np.hstack([np.full((len(f), 1), 3), f]).ravel()
+    return fcl.CollisionObject(fcl.Convex(np.asarray(h.vertices, float), len(f), flat), fcl.Transform())
 
 
 class SceneCollider:
@@ -85,18 +120,33 @@ class SceneCollider:
             self._box_cache[key] = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform())
         return self._box_cache[key]
 
+    def _convex(self, v: np.ndarray):  # noqa: ANN202
+        key = (v.shape, hash(np.round(v, 9).tobytes()))
+        if key not in self._box_cache:
+            self._box_cache[key] = _convex_object(v)
+        return self._box_cache[key]
+
     def check(self, position: np.ndarray, R: np.ndarray, half: np.ndarray, centre: np.ndarray,
-              table: bool = True) -> np.ndarray:
+              table: bool = True, parts: SweptParts | None = None) -> np.ndarray:
         """(N,) bool: any of the boxes (half (B, 3), centre (B, 3), grasp frame) at poses (position (N, 3),
-        R (N, 3, 3)) intersects the table or a convex part."""
+        R (N, 3, 3)) intersects the table or a convex part. With ``parts`` (:func:`swept_parts`) the hand's convex
+        parts are tested instead of the boxes (``half``/``centre`` are then ignored)."""
         fcl = _fcl()
         N = len(position)
         if N == 0:
             return np.zeros(0, bool)
-        # world centres and AABB half extents of each box: (N, B, 3)
-        wc = position[:, None, :] + np.einsum("nij,bj->nbi", R, centre)
-        ext = np.einsum("nij,bj->nbi", np.abs(R), half)
-        blo, bhi = wc - ext, wc + ext
+        if parts is not None:
+            # world AABBs of each convex part from its vertices (tight per axis): (N, P, 3)
+            blo = np.stack([np.einsum("nij,vj->nvi", R, v).min(axis=1) for v in parts.vertices], axis=1)
+            bhi = np.stack([np.einsum("nij,vj->nvi", R, v).max(axis=1) for v in parts.vertices], axis=1)
+            blo += position[:, None, :]
+            bhi += position[:, None, :]
+            wc = np.repeat(position[:, None, :], len(parts.vertices), axis=1)
+        else:
+            # world centres and AABB half extents of each box: (N, B, 3)
+            wc = position[:, None, :] + np.einsum("nij,bj->nbi", R, centre)
+            ext = np.einsum("nij,bj->nbi", np.abs(R), half)
+            blo, bhi = wc - ext, wc + ext
         hit = np.zeros(N, bool)
         if table:
             hit |= np.any(np.all((blo < self.table_hi) & (bhi > self.table_lo), axis=-1), axis=1)
@@ -105,7 +155,7 @@ class SceneCollider:
         # broad phase: box AABB vs hull AABB, (N, B, H)
         ov = np.all((blo[:, :, None, :] <= self.hi[None, None]) & (bhi[:, :, None, :] >= self.lo[None, None]), axis=-1)
         todo = np.flatnonzero(~hit & ov.any(axis=(1, 2)))
-        boxes = [self._box(h) for h in half]
+        boxes = [self._convex(v) for v in parts.vertices] if parts is not None else [self._box(h) for h in half]
         req = self._req
         collide = fcl.collide
         Result = fcl.CollisionResult
@@ -131,21 +181,24 @@ class SceneCollider:
 def check_collision(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
                     approach: float = 0.05, width: float | None = None, table: bool = True) -> np.ndarray:
     """(N,) bool: the open hand (``width``, default max opening) collides at the grasp pose or anywhere on the
-    straight approach from ``approach`` m back along −z. position (N, 3) m world; R (N, 3, 3)."""
-    half, centre = swept_boxes(gripper, gripper.max_opening if width is None else width, approach)
-    return collider.check(np.asarray(position, float), np.asarray(R, float), half, centre, table=table)
+    straight approach from ``approach`` m back along −z. position (N, 3) m world; R (N, 3, 3). The hand is its
+    convex collision parts (:func:`swept_parts`)."""
+    parts = swept_parts(gripper, gripper.max_opening if width is None else width, approach)
+    return collider.check(np.asarray(position, float), np.asarray(R, float), parts.half, parts.centre, table=table,
+                          parts=parts)
 
 
 def check_collision_loop(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
                          approach: float = 0.05) -> np.ndarray:
     """Reference: the straightforward per-grasp loop (FCL on every part, no broad phase, no batching)."""
     fcl = _fcl()
-    half, centre = swept_boxes(gripper, gripper.max_opening, approach)
+    parts = swept_parts(gripper, gripper.max_opening, approach)
     out = np.zeros(len(position), bool)
     table = fcl.CollisionObject(fcl.Box(*(2 * collider.geom.table_half)), fcl.Transform(collider.geom.table_centre))
     for n in range(len(position)):
-        for b in range(3):
-            bo = fcl.CollisionObject(fcl.Box(*(2 * half[b])), fcl.Transform(R[n], position[n] + R[n] @ centre[b]))
+        for v in parts.vertices:
+            bo = _convex_object(v)
+            bo.setTransform(fcl.Transform(R[n], position[n]))
             if fcl.collide(bo, table, fcl.CollisionRequest(), fcl.CollisionResult()) or any(
                     fcl.collide(bo, o, fcl.CollisionRequest(), fcl.CollisionResult()) for o in collider.objs):
                 out[n] = True

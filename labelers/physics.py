@@ -49,7 +49,7 @@ import numpy as np
 
 from graspfactory.factory.core.frames import matrix_to_quat_wxyz
 from graspfactory.factory.core.payloads import GraspOutcome, SceneState
-from graspfactory.labelers.gripper import GripperSpec
+from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.spec import PhysicsSpec
 
 HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
@@ -110,10 +110,23 @@ def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> No
     body.inertia = [mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12]
 
 
+def _part_geom(body, spec, name: str, gripper: GripperSpec, verts: np.ndarray, box: tuple, **kw):  # noqa: ANN001, ANN202
+    """A hand geom: a box for a ``boxes`` gripper, else a mesh (MuJoCo collides its convex hull) of ``verts``
+    (V, 3) given in the body frame."""
+    mujoco = _mujoco()
+    if gripper.shape == "boxes":
+        h, c = box
+        return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(), **kw)
+    spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(verts, float).ravel().tolist())
+    return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh", **kw)
+
+
 def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
-    """Add the floating hand (see module docstring) to a ``mujoco.MjSpec``."""
+    """Add the floating hand (see module docstring) to a ``mujoco.MjSpec``: its convex collision parts
+    (:func:`labelers.gripper.collision_parts`, boxes or Franka's meshes) at the open width."""
     mujoco = _mujoco()
     boxes = {n: (h, c) for n, h, c in gripper.boxes(gripper.max_opening)}
+    verts = dict(collision_parts(gripper, gripper.max_opening))
     target = spec.worldbody.add_body(name="gf_target", pos=PARK.tolist(), mocap=True)
     del target
     hand = spec.worldbody.add_body(name="gf_hand", pos=PARK.tolist())
@@ -121,9 +134,8 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
     h, c = boxes["palm"]
     _box_inertial(hand, gripper.mass * 0.8, h, c)
     hand.add_freejoint(name="gf_hand_joint")
-    hand.add_geom(name="gf_palm", type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(),
-                  mass=gripper.mass * 0.8, contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY,
-                  rgba=[0.2, 0.2, 0.2, 1], group=1)
+    _part_geom(hand, spec, "gf_palm", gripper, verts["palm"], boxes["palm"], mass=gripper.mass * 0.8,
+               contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY, rgba=[0.2, 0.2, 0.2, 1], group=1)
     half_open = gripper.max_opening / 2
     for side, sgn in (("left", -1.0), ("right", 1.0)):
         h, c = boxes[f"finger_{side}"]
@@ -132,7 +144,7 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
         _box_inertial(f, gripper.mass * 0.1, h, c)
         f.add_joint(name=f"gf_finger_{side}_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[-sgn, 0, 0],
                     range=[0, half_open], damping=5.0, armature=0.01)
-        f.add_geom(name=f"gf_finger_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(),
+        _part_geom(f, spec, f"gf_finger_{side}", gripper, verts[f"finger_{side}"], boxes[f"finger_{side}"],
                    mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), PAD_TORSIONAL, PAD_ROLLING],
                    condim=4, solref=list(PAD_SOLREF), solimp=list(PAD_SOLIMP), contype=HAND_CONTYPE,
                    conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
@@ -316,7 +328,8 @@ class GraspSimulator:
         # MuJoCo's constants derived from the masses at compile time (mj_setConst): they must follow a frozen object's
         # scaled mass, else its dynamics are wrong (see _scale_derived)
         self.derived0 = {f: getattr(m, f).copy() for f in FROZEN_DERIVED}
-        self._box_corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        self._lift_z = 1.0  # world-z share of the retreat of the current trial (the rise the hold test asks for)
+        self._hand_points = np.concatenate([v for _, v in collision_parts(gripper)])  # open hand, grasp frame
 
     # ---------------------------------------------------------------------------------- helpers
     def _obj_pos(self, qpos: np.ndarray) -> np.ndarray:
@@ -381,14 +394,11 @@ class GraspSimulator:
             getattr(m, f)[:] = v
         if p.isolate <= 0 or self.K == 0:
             return live
-        pts = []
-        for _, h, c in self.gripper.boxes():
-            pts.append(c + self._box_corners * h)
-        local = np.concatenate(pts)  # grasp frame
+        local = self._hand_points  # grasp frame
         world = local @ R.T + position
         z = R[:, 2]
         shake = 0.02 if p.shake else 0.0
-        path = np.concatenate([world - p.pregrasp * z, world, world + [0, 0, p.lift]])
+        path = np.concatenate([world - p.pregrasp * z, world, world + self.retreat_direction(R) * p.lift])
         lo = path.min(axis=0) - p.isolate - shake
         hi = path.max(axis=0) + p.isolate + shake
         live = np.all((self.obj_lo <= hi) & (self.obj_hi >= lo), axis=1)
@@ -429,13 +439,31 @@ class GraspSimulator:
         grasp pose, at rest, exactly where the candidate says (VGN steps 2 mm increments too)."""
         mj, m, d, p = self.mj, self.model, self.data, self.spec
         n = max(1, int(np.ceil(p.pregrasp / max(p.approach_step, 1e-4))))
-        for i in range(n + 1):
-            self._place_hand(position - (1.0 - i / n) * p.pregrasp * z, quat)
-            mj.mj_kinematics(m, d)
-            mj.mj_collision(m, d)
-            if self._contacts()[0]:
-                return True
-        return False
+        clear = float(p.approach_clearance)
+        if clear > 0:  # contacts are reported (and counted) below this distance: VGN's engine's margin
+            m.geom_margin[self.geom_hand] = clear
+            m.pair_margin[:] = clear
+        try:
+            for i in range(n + 1):
+                self._place_hand(position - (1.0 - i / n) * p.pregrasp * z, quat)
+                mj.mj_kinematics(m, d)
+                mj.mj_collision(m, d)
+                if self._contacts()[0]:
+                    return True
+            return False
+        finally:
+            if clear > 0:
+                m.geom_margin[self.geom_hand] = 0.0
+                m.pair_margin[:] = 0.0
+
+    def retreat_direction(self, R: np.ndarray) -> np.ndarray:
+        """(3,) unit vector, world: where the hand moves after closing (``PhysicsSpec.retreat``): ``up`` world +z;
+        ``vgn`` VGN's rule, back along −approach when the approach is within 60° of straight down, else world +z."""
+        up = np.array([0.0, 0.0, 1.0])
+        if self.spec.retreat == "up":
+            return up
+        z = np.asarray(R, float)[:, 2]
+        return up if float(np.dot(z, -up)) < np.cos(np.pi / 3) else -z
 
     def _finger_gap(self, k: int) -> tuple[float, bool]:
         """(opening between the *surfaces* the pads press, m; both pads touch object ``k``). The pad opening
@@ -517,39 +545,52 @@ class GraspSimulator:
                         break
                 else:
                     still = 0
-            if self._width() < 0.1 * wmax and not self._contacts()[0]:
+            if self._width() < p.min_width * wmax and not self._contacts()[0]:
                 break  # closed past every object: nothing between the pads
         _, left, right = self._contacts()
         both = left & right
-        held = target if target in both else (min(both) if both else -1)
-        width, _ = self._finger_gap(held)
-        if width < 0.1 * wmax or not both:
+        contact_rule = p.success_rule == "contact"
+        if contact_rule:  # VGN's rule: any finger contact will do; the pads need not hold one object between them
+            touched = left | right
+            held = target if target in touched else (min(touched) if touched else -1)
+            width, pads = self._finger_gap(held)
+            width = width if pads else self._width()
+        else:
+            touched = both
+            held = target if target in both else (min(both) if both else -1)
+            width, _ = self._finger_gap(held)
+        if width < p.min_width * wmax or not touched:
             moved = 0.0
             if 0 <= target < self.K:
                 moved = float(np.linalg.norm(self._obj_pos(d.qpos)[target] - self._obj_pos(self.qpos0)[target]))
             out = GraspOutcome.OBJECT_EJECTED if moved > 0.02 else GraspOutcome.NO_CONTACT
             return int(out), self._width(), -1, steps
-        # lift, then hold; stop at the first decisive loss
+        # lift (retreat), then hold; stop at the first decisive loss
         start = d.mocap_pos[self.mocap_id].copy()
+        up = self.retreat_direction(R)
         n_lift = max(1, int(round(p.lift_time / dt)))
         n_hold = max(1, int(round(p.hold_time / dt)))
         lost = 0
         lost_after = max(1, int(round(0.01 / dt)))
         for i in range(1, n_lift + n_hold + 1):
-            self._set_pose(start + np.array([0.0, 0.0, p.lift * min(1.0, i / n_lift)]), quat)
+            self._set_pose(start + up * (p.lift * min(1.0, i / n_lift)), quat)
             mj.mj_step(m, d)
             steps += 1
             _, l2, r2 = self._contacts()
-            if held not in l2 and held not in r2:
+            if (not (l2 or r2)) if contact_rule else (held not in l2 and held not in r2):
                 lost += 1
                 if lost >= lost_after:
                     break
             else:
                 lost = 0
-        out, held = self._judge(held, lifted_by=p.lift)
+        if contact_rule:
+            out, held = self._judge_contact(held)
+        else:
+            out, held = self._judge(held, lifted_by=p.lift * float(up[2]))
         if out != GraspOutcome.SUCCESS or not p.shake:
             return int(out), width, held, steps
-        out, held, n_sh = self._shake(start, quat, held, dt)
+        self._lift_z = float(up[2])
+        out, held, n_sh = self._shake(start + up * p.lift, quat, held, dt)
         return int(out), width, held, steps + n_sh
 
     # ------------------------------------------------------------------ the previous trial (reference)
@@ -617,20 +658,24 @@ class GraspSimulator:
         width = self._width()
         if out != GraspOutcome.SUCCESS or not p.shake:
             return int(out), width, held, steps
-        out, held, n_sh = self._shake(start, quat, held, dt)
+        self._lift_z = 1.0
+        out, held, n_sh = self._shake(start + np.array([0.0, 0.0, p.lift]), quat, held, dt)
         return int(out), self._width(), held, steps + n_sh
 
     def _shake(self, start: np.ndarray, quat: np.ndarray, held: int, dt: float) -> tuple[GraspOutcome, int, int]:
-        """Shake the lifted hand ±2 cm sideways at 5 Hz about ``start`` + lift for ``physics.shake_time`` s, then
-        judge again: (SUCCESS or DROPPED_ON_SHAKE, held object index or −1, steps taken)."""
+        """Shake the lifted hand ±2 cm sideways at 5 Hz about ``start`` (the lifted pose) for ``physics.shake_time``
+        s, then judge again: (SUCCESS or DROPPED_ON_SHAKE, held object index or −1, steps taken)."""
         mj, m, d, p = self.mj, self.model, self.data, self.spec
-        top = start + np.array([0, 0, p.lift])
+        top = start
         n_sh = max(1, int(round(p.shake_time / dt)))
         for i in range(1, n_sh + 1):
             s = 0.02 * np.sin(2 * np.pi * 5.0 * i * dt)
             self._set_pose(top + np.array([s, s, 0.0]), quat)
             mj.mj_step(m, d)
-        out, held2 = self._judge(held, lifted_by=p.lift)
+        if p.success_rule == "contact":
+            out, held2 = self._judge_contact(held)
+        else:
+            out, held2 = self._judge(held, lifted_by=p.lift * float(self._lift_z))
         if out != GraspOutcome.SUCCESS:
             return GraspOutcome.DROPPED_ON_SHAKE, -1, n_sh
         return GraspOutcome.SUCCESS, held2, n_sh
@@ -647,9 +692,26 @@ class GraspSimulator:
             return GraspOutcome.DROPPED_ON_LIFT, -1
         if rise[held] < need:
             return GraspOutcome.SLIPPED, -1
-        if self._finger_gap(held)[0] < 0.1 * self.gripper.max_opening:  # VGN's 10 % rule, on the pressed surfaces
+        if self._finger_gap(held)[0] < self.spec.min_width * self.gripper.max_opening:  # VGN's 10 % rule, pressed surfaces
             return GraspOutcome.SLIPPED, -1
         return GraspOutcome.SUCCESS, held
+
+    def _judge_contact(self, held: int) -> tuple[GraspOutcome, int]:
+        """VGN's success rule (``check_success``): the hand still touches an object after the retreat and the fingers
+        are open wider than ``min_width`` of the max opening. No rise test: an object dragged along counts."""
+        d = self.data
+        n = d.ncon
+        touching: set[int] = set()
+        if n:
+            for a, b in d.contact.geom[:n]:
+                for h, o in ((a, b), (b, a)):
+                    if self.geom_hand[h] and self.geom_object[o] >= 0:
+                        touching.add(int(self.geom_object[o]))
+        if not touching:
+            return GraspOutcome.DROPPED_ON_LIFT, -1
+        if self._width() < self.spec.min_width * self.gripper.max_opening:
+            return GraspOutcome.SLIPPED, -1
+        return GraspOutcome.SUCCESS, held if held in touching else min(touching)
 
     def run(self, position: np.ndarray, R: np.ndarray, target: np.ndarray | None = None,
             previous: bool = False, free_travel: np.ndarray | None = None) -> TrialResult:

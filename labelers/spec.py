@@ -36,10 +36,14 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from graspfactory.labelers.gripper import PRESETS, GripperSpec, PalmSpec, SuctionCupSpec
+from graspfactory.labelers.gripper import PRESETS, SHAPES, GripperSpec, PalmSpec, SuctionCupSpec
 from graspfactory.labelers.samplers import SAMPLERS
 
 SOURCES = ("mesh", "cloud")
+#: Where the hand moves after closing in a physics trial (``PhysicsSpec.retreat``).
+RETREATS = ("up", "vgn")
+#: What counts as a held grasp in a physics trial (``PhysicsSpec.success_rule``).
+SUCCESS_RULES = ("held", "contact")
 KEEP = ("all", "widest_run")
 
 if TYPE_CHECKING:  # imported lazily: factory.spec imports this module, so a module-level import would cycle
@@ -113,7 +117,20 @@ class PhysicsSpec:
     timestep : s per physics step. 2.5 ms resolves the lift: on 10 vgn-pile scenes (308 trials) 2.5, 2 and 1 ms
         hold 181–184 grasps, 5 ms only 153 (a held grasp squirted out at the start of the lift).
     isolate : objects whose box lies farther than this from the hand's whole path are frozen for the trial
-        (they stay as obstacles but stop simulating against the table and each other); 0 simulates all."""
+        (they stay as obstacles but stop simulating against the table and each other); 0 simulates all.
+
+    The trial's rules (``docs/LABELERS.md`` says which recipe uses which, and why):
+
+    approach_clearance : m, the approach fails where the hand comes closer than this to anything (0, the default:
+        only a touch — MuJoCo's penetration — counts; VGN's pybullet reports contacts up to about 1 mm apart, so the
+        ``vgn-*`` recipes set 0.001).
+    retreat : where the hand moves after closing (:data:`RETREATS`): ``up`` (default) ``lift`` m world-up;
+        ``vgn`` VGN's rule, ``lift`` m back along the approach for approaches within 60° of straight down, else up.
+    success_rule : (:data:`SUCCESS_RULES`) ``held`` (default): both pads closed on one object that rose at least
+        ``hold`` of the retreat's rise with them (one object, fingers wider than ``min_width``); ``contact``: VGN's
+        ``check_success``, the hand still touches an object after the retreat and the fingers are open wider than
+        ``min_width`` · max opening (no rise test, one pad suffices).
+    min_width : fraction of the max opening below which closed fingers hold nothing (VGN: 0.1)."""
 
     pregrasp: float = 0.05
     lift: float = 0.1
@@ -132,14 +149,25 @@ class PhysicsSpec:
     table_condim: int = 3
     max_trials: int = 0
     isolate: float = 0.02
+    approach_clearance: float = 0.0
+    retreat: str = "up"
+    success_rule: str = "held"
+    min_width: float = 0.1
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """All fields, except the trial rules added later (:data:`RULE_DEFAULTS`) where they keep their defaults, so
+        the specs (and content hashes) written before those fields existed still read the same."""
+        d = asdict(self)
+        return {k: v for k, v in d.items() if k not in RULE_DEFAULTS or v != RULE_DEFAULTS[k]}
 
     @classmethod
     def previous(cls, **kw: Any) -> PhysicsSpec:
         """Settings of the previous trial (no noslip); only for :meth:`GraspSimulator.trial_previous`."""
         return cls(noslip=0, table_condim=6, **kw)
+
+
+#: Trial-rule fields of :class:`PhysicsSpec` and their defaults (left out of ``to_dict`` at these values).
+RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1}
 
 
 @dataclass(frozen=True)
@@ -353,6 +381,8 @@ def parse_physics(node: Mapping[str, Any], ctx: Ctx) -> PhysicsSpec:
         "table_condim": _table_condim,
         "impratio": _number(lo=0.0, hi=100.0, lo_open=True), "lift_time": _number(lo=0.5, hi=10.0),
         "hold_time": _number(lo=0.25, hi=20.0), "close_time": _number(lo=0.05, hi=5.0),
+        "approach_clearance": _metres(lo_open=False, hi=0.01), "retreat": _one_of(RETREATS),
+        "success_rule": _one_of(SUCCESS_RULES), "min_width": _number(lo=0.0, hi=0.9),
     }
     return _parse_fields(PhysicsSpec, node, ctx, checks, default=_metres(hi=2.0))
 
@@ -402,7 +432,7 @@ _GRIPPER_NUMBERS = ("max_opening", "finger_length", "finger_width", "finger_thic
 
 
 def _gripper_from_mapping(m: Mapping[str, Any], ctx: Ctx, default_name: str) -> GripperSpec:
-    allowed = {"preset", "name", "palm", "mesh_dir", *_GRIPPER_NUMBERS}
+    allowed = {"preset", "name", "palm", "mesh_dir", "shape", *_GRIPPER_NUMBERS}
     ctx.mapping(m, allowed)
     if "preset" in m:
         base = PRESETS[ctx.child("preset").choice(m["preset"], sorted(PRESETS))]
@@ -410,7 +440,7 @@ def _gripper_from_mapping(m: Mapping[str, Any], ctx: Ctx, default_name: str) -> 
     else:
         required = {"max_opening", "finger_length", "finger_width", "finger_thickness", "palm"}
         ctx.mapping(m, allowed, required)
-        kw = {"name": default_name, "tip_offset": 0.0, "base_offset": None, "mesh_dir": ""}
+        kw = {"name": default_name, "tip_offset": 0.0, "base_offset": None, "mesh_dir": "", "shape": "boxes"}
     for k, v in m.items():
         c = ctx.child(k)
         if k == "preset":
@@ -419,6 +449,8 @@ def _gripper_from_mapping(m: Mapping[str, Any], ctx: Ctx, default_name: str) -> 
             if not isinstance(v, str):
                 raise c.error("expected a string", value=v, allowed="a string")
             kw[k] = v
+        elif k == "shape":
+            kw[k] = c.choice(v, SHAPES)
         elif k == "palm":
             pm = c.mapping(v, {"length", "width", "thickness"}, {"length", "width", "thickness"})
             kw[k] = PalmSpec(**{pk: _length(c.child(pk), pv, hi=1.0) for pk, pv in pm.items()})

@@ -59,6 +59,10 @@ labels:
     sampler: {type: surface_normal, on: cloud, points: 120, yaws: 6}  # VGN: points of the fused cloud
     collision: true
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
-    physics: {lift: 0.1, shake: false}
+    # VGN's trial rules (simulation.py execute_grasp / check_success): an approach fails within 2.5 mm of anything
+    # (what VGN's pybullet reports as contact), the hand retreats back along the approach when it came from within
+    # 60 deg of straight down (else world-up), and a grasp holds if the hand still touches an object with the
+    # fingers open > 10 % (docs/LABELERS.md, "Trial rules")
+    physics: {lift: 0.1, shake: false, approach_clearance: 0.0025, retreat: vgn, success_rule: contact, min_width: 0.1}
   suction: {points: 1024, on: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

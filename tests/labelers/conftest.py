@@ -13,6 +13,18 @@ def franka():
 
 
 @pytest.fixture(scope="session")
+def franka_boxes():
+    """The Franka preset as it was before its collision shape came from Franka's meshes: three boxes, 12 mm thick
+    fingers, the palm face at VGN's TCP (for the regression checks recorded with that hand)."""
+    import dataclasses
+
+    from graspfactory.labelers.gripper import PalmSpec
+
+    return dataclasses.replace(preset("franka"), shape="boxes", finger_thickness=0.012,
+                               palm=PalmSpec(length=0.204, width=0.063, thickness=0.0622))
+
+
+@pytest.fixture(scope="session")
 def box_scene():
     """One 4.5 cm cube resting on the table at (0.15, 0.15)."""
     box = box_asset((0.045, 0.045, 0.045), friction=0.8)

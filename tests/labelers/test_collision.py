@@ -58,10 +58,11 @@ def test_the_table_counts(scene, franka):
 
 def test_the_approach_is_swept(scene, franka):
     geom, col = scene
-    # sideways grasp beyond the box on its −x side, approaching along world −x: the hand (palm spans
-    # 4.1–10.3 cm behind the centre, i.e. towards +x) is clear at the pose but sweeps through the box
+    # sideways grasp beyond the box on its −x side, approaching along world −x: the hand (Franka's palm spans
+    # 3.7–12.9 cm behind the centre, i.e. towards +x; the box starts at x = 12.75 cm) is clear at the pose but
+    # sweeps through the box
     R = np.column_stack([[0, 0, -1.0], [0, -1.0, 0], [-1.0, 0, 0]])  # x closing = −z, z approach = −x
-    p = np.array([[0.02, 0.15, 0.11]])
+    p = np.array([[0.0, 0.15, 0.11]])
     assert not check_collision(col, franka, p, R[None], approach=0.0)[0]
     assert check_collision(col, franka, p, R[None], approach=0.2)[0]
 

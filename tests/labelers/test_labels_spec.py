@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from graspfactory.factory.core.errors import Ctx, SpecError
-from graspfactory.labelers.gripper import PRESETS, GripperSpec
+from graspfactory.labelers.gripper import PRESETS, GripperSpec, preset
 from graspfactory.labelers.spec import LabelsSpec, gripper_to_dict, parse_gripper, parse_labels
 
 ISSUE_EXAMPLE = """
@@ -84,5 +84,10 @@ def test_gripper_boxes_follow_the_grasp_frame(franka):
     # pads (inner finger faces) at x = ±width/2, fingertips at z = +tip_offset, palm behind the fingers
     assert boxes["finger_right"][1][0] - boxes["finger_right"][0][0] == pytest.approx(0.025)
     assert boxes["finger_left"][1][0] + boxes["finger_left"][0][0] == pytest.approx(-0.025)
-    assert boxes["finger_left"][1][2] + boxes["finger_left"][0][2] == pytest.approx(franka.tip_offset)
-    assert boxes["palm"][1][2] + boxes["palm"][0][2] == pytest.approx(franka.palm_face_z)
+    assert boxes["finger_left"][1][2] + boxes["finger_left"][0][2] == pytest.approx(franka.tip_offset, abs=1e-4)
+    # Franka's palm (its collision mesh hand.obj) reaches 0.066 m up the hand link, 3.8 mm past VGN's TCP (the palm
+    # face of finger_length); a boxes gripper's palm face is exactly there
+    assert boxes["palm"][1][2] + boxes["palm"][0][2] == pytest.approx(0.066 - franka.base_offset, abs=2e-4)
+    assert boxes["palm"][1][2] + boxes["palm"][0][2] > franka.palm_face_z
+    gn = {n: (h, c) for n, h, c in preset("graspnet").boxes(0.05)}
+    assert gn["palm"][1][2] + gn["palm"][0][2] == pytest.approx(preset("graspnet").palm_face_z)

@@ -41,7 +41,7 @@ def _turned_prism(lean_deg: float, yaw_deg: float):
 
 @pytest.mark.sim
 @pytest.mark.parametrize("lean, yaw", [(15.0, 35.0), (20.0, 35.0)])
-def test_a_turned_leaning_prism_in_force_closure_is_held_at_the_default_timestep(franka, lean, yaw):
+def test_a_turned_leaning_prism_in_force_closure_is_held_at_the_default_timestep(franka, franka_boxes, lean, yaw):
     st = _turned_prism(lean, yaw)
     pos = np.array([0.15, 0.15, 0.02 + franka.tip_offset])  # fingertips 2 cm above the table, 1 cm below the top
     fc = finger_contacts(SceneGeometry(st), franka, pos[None], TOP_DOWN[None])
@@ -54,9 +54,12 @@ def test_a_turned_leaning_prism_in_force_closure_is_held_at_the_default_timestep
     for dt in (p.timestep, p.timestep / 2):  # the default trial gives the converged outcome
         out = GraspSimulator(st, franka, PhysicsSpec(timestep=dt)).trial(pos, TOP_DOWN, 0)[0]
         assert GraspOutcome(out) == GraspOutcome.SUCCESS, (dt, GraspOutcome(out))
-    # the regression: at the previous 5 ms step the lift loses it
-    out = GraspSimulator(st, franka, PhysicsSpec(timestep=0.005)).trial(pos, TOP_DOWN, 0)[0]
-    assert GraspOutcome(out) != GraspOutcome.SUCCESS
+    # the regression, recorded with the box-shaped hand of the time: at the previous 5 ms step the lift loses it
+    # (Franka's own wedge-shaped fingers hold the 15° prism even at 5 ms)
+    for hand in (franka_boxes,):
+        assert GraspOutcome(GraspSimulator(st, hand, PhysicsSpec()).trial(pos, TOP_DOWN, 0)[0]) == GraspOutcome.SUCCESS
+        out = GraspSimulator(st, hand, PhysicsSpec(timestep=0.005)).trial(pos, TOP_DOWN, 0)[0]
+        assert GraspOutcome(out) != GraspOutcome.SUCCESS
 
 
 def _spinning_body():
