@@ -6,6 +6,7 @@
         # shipped spec here (no dataset needed), then replay; prints the recipe's positive rates too
     python -m graspfactory.benchmarks.perf.crosscheck --recipe vgn-pile --scenes 6 \\
         --override labels.grasps.physics.success_rule=held          # the same scenes under another trial rule
+    python -m graspfactory.benchmarks.perf.crosscheck --probe-clearance   # where each simulator stops an approach
 
 Both sides get the same inputs: the scene's objects as their stored convex parts (``ObjectAsset.hulls``, CoACD
 for the shipped specs), masses, inertias (principal axes), frictions and settled poses; the hand as the dataset's
@@ -405,6 +406,35 @@ def format_report(res: dict[str, Any], title: str = "") -> str:
     return "\n".join(lines)
 
 
+def clearance_probe(gripper: Any, gaps_mm: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 2.2, 2.5, 3.0),
+                    clearances: tuple[float, ...] = (0.0, 0.001, 0.0025)) -> list[dict[str, Any]]:
+    """Where each simulator stops an approach short of a surface: a 4 × 10 × 6 cm box, approached top-down along
+    its 10 cm side so that the fingertips end ``gap`` above its top. Per gap: whether VGN's trial stops on approach
+    (pybullet reports a contact) and whether our trial does at each ``approach_clearance`` (m). The clearance whose
+    stops match VGN's is the VGN-compatible one (``vgn-*`` specs: 0.0025)."""
+    from graspfactory.factory.core.payloads import GraspOutcome as O
+    from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, make_state, resting
+    from graspfactory.labelers.physics import GraspSimulator
+    from graspfactory.labelers.spec import PhysicsSpec
+
+    box = box_asset((0.04, 0.10, 0.06), friction=1.0)
+    st = make_state([(box, resting(box, 0.15, 0.15))])
+    R = TOP_DOWN @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    sims = {c: GraspSimulator(st, gripper, PhysicsSpec(approach_clearance=c)) for c in clearances}
+    pb = PybulletTrials(st, gripper)
+    out = []
+    try:
+        for gap in gaps_mm:
+            p = np.array([0.15, 0.15, 0.06 + gap / 1000 + gripper.tip_offset])
+            row = {"gap_mm": gap, "vgn_stops": pb.trial(p, R)[1] in ("approach_contact", "pregrasp_contact")}
+            for c, sim in sims.items():
+                row[f"ours_{1000 * c:g}mm_stops"] = O(sim.trial(p, R, 0)[0]) == O.COLLIDES_ON_APPROACH
+            out.append(row)
+    finally:
+        pb.close()
+    return out
+
+
 # ---------------------------------------------------------------------------------------------------- cli
 
 def _dataset_records(url: str, scenes: int) -> tuple[list, Any, Any]:
@@ -449,7 +479,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rerun", action="store_true", help="re-run the MuJoCo trial instead of reading stored outcomes")
     ap.add_argument("--no-noise", action="store_true", help="skip the 0.5 mm noise-floor runs (halves the time)")
     ap.add_argument("--json", type=pathlib.Path, default=None, help="also write the figures as JSON")
+    ap.add_argument("--probe-clearance", action="store_true",
+                    help="only print where each simulator stops an approach short of a box (calibrates "
+                         "physics.approach_clearance against VGN's contact reporting)")
     args = ap.parse_args(argv)
+    if args.probe_clearance:
+        from graspfactory.labelers.gripper import preset
+
+        rows = clearance_probe(preset("franka"))
+        keys = list(rows[0])
+        print("| " + " | ".join(keys) + " |\n|" + "---|" * len(keys))
+        for r in rows:
+            print("| " + " | ".join(str(r[k]) for k in keys) + " |")
+        return 0
     if (args.data is None) == (args.recipe is None):
         ap.error("give DATA or --recipe SPEC (one of them)")
     yaws = 0

@@ -382,8 +382,8 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
     """(N,) bool: object k's grasps collide, open hand at the grasp pose, with the *other* objects of ``state``
     or with the table slab lowered by ``lower_table`` (Contact-GraspNet's filter).
 
-    Uses the labelers' collision checker (``labelers.collision``: the Franka preset's boxes against the objects'
-    convex parts, numpy broad phase + python-fcl) when it is installed, else :func:`gripper_collisions`.
+    Uses the labelers' collision checker (``labelers.collision``: the Franka preset's convex parts against the
+    objects' convex parts, numpy broad phase + python-fcl) when it is installed, else :func:`gripper_collisions`.
     """
     from graspfactory.labelers.gripper import preset
 
@@ -397,7 +397,7 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
     th = np.array([state.table_size[0] / 2, state.table_size[1] / 2, table_thickness / 2])
     pos, R = T_world_grasp[:, :3, 3], T_world_grasp[:, :3, :3]
     try:
-        from graspfactory.labelers.collision import SceneCollider, swept_boxes
+        from graspfactory.labelers.collision import SceneCollider, swept_parts
         from graspfactory.labelers.scene import SceneGeometry
     except ImportError:
         import fcl
@@ -407,12 +407,13 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
         return gripper_collisions(T_world_grasp, np.zeros(n), obst, gripper)
     others = dataclasses.replace(state, assets=tuple(state.assets[j] for j in keep),
                                  T_world_obj=np.asarray(state.T_world_obj)[keep].reshape(-1, 4, 4))
-    half, centre = swept_boxes(gripper, gripper.max_opening, 0.0)
-    hit = SceneCollider(SceneGeometry(others)).check(pos, R, half, centre, table=False)
-    # the lowered table: exact in z, AABB in x, y (as the labelers' own table test)
-    wc = pos[:, None, :] + np.einsum("nij,bj->nbi", R, centre)
-    ext = np.einsum("nij,bj->nbi", np.abs(R), half)
-    hit |= np.any(np.all((wc - ext < tc + th) & (wc + ext > tc - th), axis=-1), axis=1)
+    parts = swept_parts(gripper, gripper.max_opening, 0.0)  # the hand's convex parts (Franka's own meshes)
+    hit = SceneCollider(SceneGeometry(others)).check(pos, R, parts.half, parts.centre, table=False, parts=parts)
+    # the lowered table: exact in z, AABB in x, y (as the labelers' own table test), per part from its vertices
+    for v in parts.vertices:
+        w = pos[:, None, :] + np.einsum("nij,vj->nvi", R, v)
+        lo, hi = w.min(axis=1), w.max(axis=1)
+        hit |= np.all((lo < tc + th) & (hi > tc - th), axis=-1)
     return hit
 
 

@@ -84,3 +84,12 @@ def test_cohen_kappa():
     assert cohen_kappa(a, ~a) == pytest.approx(-1.0)
     b = np.array([1, 0, 0, 0, 1, 1], bool)  # po = 4/6, pe = 0.5
     assert cohen_kappa(a, b) == pytest.approx((4 / 6 - 0.5) / 0.5)
+
+
+def test_clearance_probe_matches_vgn_at_the_shipped_clearance():
+    from graspfactory.benchmarks.perf.crosscheck import clearance_probe
+
+    rows = {r["gap_mm"]: r for r in clearance_probe(preset("franka"), gaps_mm=(1.5, 3.0), clearances=(0.0, 0.0025))}
+    # 1.5 mm short of the top: pybullet reports a contact (VGN stops), MuJoCo only with the 2.5 mm clearance
+    assert rows[1.5]["vgn_stops"] and rows[1.5]["ours_2.5mm_stops"] and not rows[1.5]["ours_0mm_stops"]
+    assert not rows[3.0]["vgn_stops"] and not rows[3.0]["ours_2.5mm_stops"]
