@@ -293,25 +293,31 @@ def export_acronym(records: Iterable[SceneRecord], out_dir: Path) -> list[Path]:
     """One ``grasps/<source>_<name>_1.0.h5`` per object instance plus ``meshes/<source>/<name>.obj``.
 
     Grasps of all records are gathered per instance (``T_obj_grasp = T_world_obj⁻¹ · T_world_grasp``), written
-    in the Panda frame; ``object_in_gripper`` = our ``success``. The mesh is written in our object frame
+    in the Panda frame; ``object_in_gripper`` = our ``success``. As in ACRONYM, whose 2,000 grasps per object are
+    all free of collision with their object and each judged by a simulated grasp, only collision-free candidates
+    are written: a colliding candidate (``collision``) was never tried, and writing it as a negative would make the
+    stored success mostly say "collides" (logged: how many were left out). The mesh is written in our object frame
     (already in metres), so ``object/scale`` = 1 and ``object/com`` = (0, 0, 0). Grasps with object index −1
     are not written (logged). Instances of one asset at several scales get one file each (see AssetNames).
     """
     out_dir = Path(out_dir)
     names = AssetNames()
     per_asset: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-    dropped = 0
+    dropped = colliding = 0
     for r in records:
         g = r.labels.grasps
         T = grasp_poses(g)
         for k, a in enumerate(r.scene.assets):
             i, _, _ = names.add(a)
-            sel = g.object_index == k
+            sel = (g.object_index == k) & ~np.asarray(g.collision, bool)
+            colliding += int(np.sum((g.object_index == k) & np.asarray(g.collision, bool)))
             T_obj = invert_transform(r.scene.T_world_obj[k])[None] @ T[sel]
             per_asset.setdefault(i, []).append((T_obj, g.success[sel]))
         dropped += int(np.sum(g.object_index < 0))
     if dropped:
         log.warning("export acronym: %d grasps without an object (object_index -1) not written", dropped)
+    if colliding:
+        log.info("export acronym: %d colliding candidates not written (ACRONYM holds collision-free grasps)", colliding)
     written = []
     for i, parts in per_asset.items():
         a, name = names.assets[i], names.names[i]

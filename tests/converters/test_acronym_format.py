@@ -170,3 +170,18 @@ def test_json_variant_equals_h5(tmp_path: Path, acronym_root: Path) -> None:
     rh = acronym.import_acronym(acronym_root / "grasps", acronym_root)[0]
     np.testing.assert_allclose(rj.labels.grasps.position, rh.labels.grasps.position, atol=1e-6)
     np.testing.assert_array_equal(rj.labels.grasps.success, rh.labels.grasps.success)
+
+
+def test_export_writes_only_collision_free_candidates(acronym_root: Path, tmp_path: Path) -> None:
+    """ACRONYM's grasps are all collision-free with their object: colliding candidates are not written as negatives."""
+    import dataclasses
+
+    (r, *rest) = acronym.import_acronym(acronym_root / "grasps", acronym_root)
+    g = r.labels.grasps
+    col = np.zeros(len(g), bool)
+    col[0] = True
+    r = dataclasses.replace(r, labels=dataclasses.replace(r.labels, grasps=dataclasses.replace(g, collision=col)))
+    paths = acronym.export_acronym([r], tmp_path / "out")
+    with h5py.File(paths[0]) as fh:
+        assert fh["grasps/transforms"].shape == (len(g) - 1, 4, 4)
+        np.testing.assert_array_equal(fh["grasps/qualities/flex/object_in_gripper"][()], g.success[1:].astype(int))
