@@ -16,9 +16,12 @@ One trial (:meth:`GraspSimulator.trial`; batches: :func:`grasp_trials`) tests a 
 exactly (``mj_resetData`` + saved qpos/qvel); sweep the open hand kinematically from ``pregrasp`` m back along −z
 to the grasp pose, contact-checking every 2 mm (any hand contact → ``COLLIDES_ON_APPROACH``), so the hand starts
 at rest exactly at the pose; close the fingers' targets at a finite speed (0.3 s per stroke: no tunnelling through
-a 1 cm plate) and squeeze until they stop under the force limit; lift ``lift`` m in world +z over ``lift_time``
-(>= 0.5 s), hold ``hold_time`` (>= 0.25 s), optionally shake, and classify
-(:class:`factory.core.payloads.GraspOutcome`). Friction does not creep: MuJoCo's noslip solver runs
+a 1 cm plate) and squeeze until they stop under the force limit; lift ``lift`` m in world +z (or VGN's retreat,
+``PhysicsSpec.retreat``) over ``lift_time`` (>= 0.5 s), hold ``hold_time`` (>= 0.25 s), optionally shake, and
+classify. The trial's rules are spec fields (``PhysicsSpec``: ``approach_clearance``, ``retreat``,
+``success_rule``, ``min_width``; ``docs/LABELERS.md``); the hand is the gripper's convex collision parts
+(``labelers.gripper.collision_parts``: boxes, or Franka's own meshes as mesh geoms). Outcomes:
+:class:`factory.core.payloads.GraspOutcome`. Friction does not creep: MuJoCo's noslip solver runs
 ``PhysicsSpec.noslip`` iterations per step, so a held grasp stays held however long the hold (a 2 s hold gives
 the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`PAD_SOLREF`) wins over the objects'
 0.02 through explicit contact pairs (:func:`add_pad_pairs`: one ``<pair>`` per pad and table/object geom, carrying the
