@@ -72,6 +72,9 @@ class GripperSpec:
     mesh_dir : str, optional directory of visual meshes (the Franka preset points at pybullet_data).
     shape : str, where the collision shape comes from (:data:`SHAPES`): ``boxes`` (built from the numbers above)
         or ``franka_panda`` (Franka's convex collision meshes from pybullet_data, placed by ``base_offset``).
+    torsional_friction : m, the pads' torsional friction in the physics trials (resists an object turning about
+        the closing axis; 0.005 ≈ a quarter of the pad's width). VGN's ``hand.urdf`` gives its fingers a spinning
+        friction of 0.1, which the ``vgn-*`` specs set.
     """
 
     name: str
@@ -87,10 +90,13 @@ class GripperSpec:
     friction: float = 0.0
     mesh_dir: str = ""
     shape: str = "boxes"
+    torsional_friction: float = 0.005
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
             raise ValueError(f"gripper {self.name!r}: unknown shape {self.shape!r}; known: {', '.join(SHAPES)}")
+        if not 0 <= self.torsional_friction <= 1.0:
+            raise ValueError(f"gripper {self.name!r}: torsional_friction must be in [0, 1] m, got {self.torsional_friction}")
         for k in ("max_opening", "finger_length", "finger_width", "finger_thickness", "max_force", "mass"):
             if not getattr(self, k) > 0:
                 raise ValueError(f"gripper {self.name!r}: {k} must be > 0, got {getattr(self, k)}")
@@ -139,8 +145,13 @@ class GripperSpec:
         ]
 
     def to_dict(self) -> dict[str, Any]:
+        """All fields; ``shape`` and ``torsional_friction`` only where they differ from their defaults (so gripper
+        mappings written before these fields existed keep their content hash)."""
         d = asdict(self)
         d["palm"] = asdict(self.palm)
+        for k, default in (("shape", "boxes"), ("torsional_friction", 0.005)):
+            if d[k] == default:
+                del d[k]
         return d
 
 

@@ -62,7 +62,7 @@ PARK = np.array([0.0, 0.0, 2.0])  #: where the hand waits between trials (far ab
 #: into 0.014.
 PAD_SOLREF = (0.008, 1.0)
 PAD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
-#: Pad friction besides sliding: torsional (m) and rolling (m).
+#: Pad friction besides sliding: torsional (m; the default of ``GripperSpec.torsional_friction``) and rolling (m).
 PAD_TORSIONAL, PAD_ROLLING = 0.005, 0.0001
 #: Mass and inertia factor of a frozen object (:meth:`GraspSimulator._isolate`): heavy enough to stay put, light
 #: enough for the noslip solver (10⁴ made pile trials diverge with noslip on; 10³ gives the outcomes of isolate 0).
@@ -148,7 +148,7 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
         f.add_joint(name=f"gf_finger_{side}_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[-sgn, 0, 0],
                     range=[0, half_open], damping=5.0, armature=0.01)
         _part_geom(f, spec, f"gf_finger_{side}", gripper, verts[f"finger_{side}"], boxes[f"finger_{side}"],
-                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), PAD_TORSIONAL, PAD_ROLLING],
+                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), gripper.torsional_friction, PAD_ROLLING],
                    condim=4, solref=list(PAD_SOLREF), solimp=list(PAD_SOLIMP), contype=HAND_CONTYPE,
                    conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
         a = spec.add_actuator(name=f"gf_finger_{side}_act", target=f"gf_finger_{side}_joint",

@@ -428,7 +428,7 @@ def parse_labels(node: Any, ctx: Ctx) -> LabelsSpec:
 # ------------------------------------------------------------------------------------------ gripper
 
 _GRIPPER_NUMBERS = ("max_opening", "finger_length", "finger_width", "finger_thickness", "tip_offset",
-                    "base_offset", "max_force", "mass", "friction")
+                    "base_offset", "max_force", "mass", "friction", "torsional_friction")
 
 
 def _gripper_from_mapping(m: Mapping[str, Any], ctx: Ctx, default_name: str) -> GripperSpec:
@@ -460,6 +460,8 @@ def _gripper_from_mapping(m: Mapping[str, Any], ctx: Ctx, default_name: str) -> 
             kw[k] = c.number(v, lo=0.0, hi=1e4, lo_open=True)
         elif k == "friction":
             kw[k] = c.number(v, lo=0.0, hi=10.0)
+        elif k == "torsional_friction":
+            kw[k] = c.number(v, lo=0.0, hi=1.0)
         else:
             kw[k] = _length(c, v, hi=1.0)
     if kw.get("base_offset") is None:

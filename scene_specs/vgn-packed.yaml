@@ -53,7 +53,9 @@ camera:
 tsdf: {resolution: 40, truncation_voxels: 4}
 cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 20000}
 
-gripper: franka
+# Franka's hand (its collision meshes) with VGN's finger contact: hand.urdf gives the fingers a spinning friction
+# of 0.1 (our default pad torsion is 0.005 m); with it our trial agrees best with VGN's (docs/LABELERS.md)
+gripper: {preset: franka, torsional_friction: 0.1}
 labels:
   grasps:
     sampler: {type: surface_normal, on: cloud, points: 120, yaws: 6}  # VGN: points of the fused cloud

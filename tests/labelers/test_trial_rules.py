@@ -83,3 +83,35 @@ def test_contact_rule_counts_two_objects_between_the_pads(franka):
     contact = GraspSimulator(st, franka, PhysicsSpec(success_rule="contact", retreat="vgn")).trial(p, TOP_DOWN, 0)
     assert GraspOutcome(held) == GraspOutcome.NO_CONTACT
     assert GraspOutcome(contact[0]) == GraspOutcome.SUCCESS and contact[2] == 0
+
+
+def test_vgn_specs_use_vgn_rules_and_finger_torsion():
+    import pathlib
+
+    from graspfactory.factory.spec import load_spec
+
+    root = pathlib.Path(__file__).resolve().parents[2] / "scene_specs"
+    for name in ("vgn-pile", "vgn-packed"):
+        s = load_spec(root / f"{name}.yaml")
+        p = s.labels.grasps.physics
+        assert (p.approach_clearance, p.retreat, p.success_rule, p.min_width) == (0.0025, "vgn", "contact", 0.1)
+        assert s.gripper.shape == "franka_panda" and s.gripper.torsional_friction == 0.1
+    q = load_spec(root / "quickstart.yaml").labels.grasps.physics
+    assert (q.approach_clearance, q.retreat, q.success_rule) == (0.0, "up", "held")
+
+
+def test_finger_torsion_reaches_the_pads(box, franka):
+    import dataclasses
+
+    import mujoco
+
+    g = dataclasses.replace(franka, torsional_friction=0.1)
+    sim = GraspSimulator(box, g, PhysicsSpec())
+    m = sim.model
+    pad = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_left")
+    assert m.geom_friction[pad][1] == pytest.approx(0.1)
+    assert np.all(m.pair_friction[:, 2] == pytest.approx(0.1))  # the pad pairs carry the larger torsion
+    from graspfactory.labelers.spec import gripper_to_dict, parse_gripper
+
+    assert parse_gripper(gripper_to_dict(g), Ctx(), ".") == g
+    assert "torsional_friction" not in franka.to_dict()
