@@ -293,25 +293,31 @@ def export_acronym(records: Iterable[SceneRecord], out_dir: Path) -> list[Path]:
     """One ``grasps/<source>_<name>_1.0.h5`` per object instance plus ``meshes/<source>/<name>.obj``.
 
     Grasps of all records are gathered per instance (``T_obj_grasp = T_world_obj⁻¹ · T_world_grasp``), written
-    in the Panda frame; ``object_in_gripper`` = our ``success``. The mesh is written in our object frame
+    in the Panda frame; ``object_in_gripper`` = our ``success``. As in ACRONYM, whose 2,000 grasps per object are
+    all free of collision with their object and each judged by a simulated grasp, only collision-free candidates
+    are written: a colliding candidate (``collision``) was never tried, and writing it as a negative would make the
+    stored success mostly say "collides" (logged: how many were left out). The mesh is written in our object frame
     (already in metres), so ``object/scale`` = 1 and ``object/com`` = (0, 0, 0). Grasps with object index −1
     are not written (logged). Instances of one asset at several scales get one file each (see AssetNames).
     """
     out_dir = Path(out_dir)
     names = AssetNames()
     per_asset: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-    dropped = 0
+    dropped = colliding = 0
     for r in records:
         g = r.labels.grasps
         T = grasp_poses(g)
         for k, a in enumerate(r.scene.assets):
             i, _, _ = names.add(a)
-            sel = g.object_index == k
+            sel = (g.object_index == k) & ~np.asarray(g.collision, bool)
+            colliding += int(np.sum((g.object_index == k) & np.asarray(g.collision, bool)))
             T_obj = invert_transform(r.scene.T_world_obj[k])[None] @ T[sel]
             per_asset.setdefault(i, []).append((T_obj, g.success[sel]))
         dropped += int(np.sum(g.object_index < 0))
     if dropped:
         log.warning("export acronym: %d grasps without an object (object_index -1) not written", dropped)
+    if colliding:
+        log.info("export acronym: %d colliding candidates not written (ACRONYM holds collision-free grasps)", colliding)
     written = []
     for i, parts in per_asset.items():
         a, name = names.assets[i], names.names[i]
@@ -382,8 +388,8 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
     """(N,) bool: object k's grasps collide, open hand at the grasp pose, with the *other* objects of ``state``
     or with the table slab lowered by ``lower_table`` (Contact-GraspNet's filter).
 
-    Uses the labelers' collision checker (``labelers.collision``: the Franka preset's boxes against the objects'
-    convex parts, numpy broad phase + python-fcl) when it is installed, else :func:`gripper_collisions`.
+    Uses the labelers' collision checker (``labelers.collision``: the Franka preset's convex parts against the
+    objects' convex parts, numpy broad phase + python-fcl) when it is installed, else :func:`gripper_collisions`.
     """
     from graspfactory.labelers.gripper import preset
 
@@ -397,7 +403,7 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
     th = np.array([state.table_size[0] / 2, state.table_size[1] / 2, table_thickness / 2])
     pos, R = T_world_grasp[:, :3, 3], T_world_grasp[:, :3, :3]
     try:
-        from graspfactory.labelers.collision import SceneCollider, swept_boxes
+        from graspfactory.labelers.collision import SceneCollider, swept_parts
         from graspfactory.labelers.scene import SceneGeometry
     except ImportError:
         import fcl
@@ -407,12 +413,13 @@ def recheck_in_scene(state: SceneState, k: int, T_world_grasp: np.ndarray, *, lo
         return gripper_collisions(T_world_grasp, np.zeros(n), obst, gripper)
     others = dataclasses.replace(state, assets=tuple(state.assets[j] for j in keep),
                                  T_world_obj=np.asarray(state.T_world_obj)[keep].reshape(-1, 4, 4))
-    half, centre = swept_boxes(gripper, gripper.max_opening, 0.0)
-    hit = SceneCollider(SceneGeometry(others)).check(pos, R, half, centre, table=False)
-    # the lowered table: exact in z, AABB in x, y (as the labelers' own table test)
-    wc = pos[:, None, :] + np.einsum("nij,bj->nbi", R, centre)
-    ext = np.einsum("nij,bj->nbi", np.abs(R), half)
-    hit |= np.any(np.all((wc - ext < tc + th) & (wc + ext > tc - th), axis=-1), axis=1)
+    parts = swept_parts(gripper, gripper.max_opening, 0.0)  # the hand's convex parts (Franka's own meshes)
+    hit = SceneCollider(SceneGeometry(others)).check(pos, R, parts.half, parts.centre, table=False, parts=parts)
+    # the lowered table: exact in z, AABB in x, y (as the labelers' own table test), per part from its vertices
+    for v in parts.vertices:
+        w = pos[:, None, :] + np.einsum("nij,vj->nvi", R, v)
+        lo, hi = w.min(axis=1), w.max(axis=1)
+        hit |= np.all((lo < tc + th) & (hi > tc - th), axis=-1)
     return hit
 
 
