@@ -36,6 +36,7 @@ examples:
   graspfactory inspect data/pile.zarr                  # spec, counts, failures by stage, sizes, time per stage
   graspfactory inspect data/pile.zarr --json           # the same summary as JSON, for scripts
   graspfactory inspect data/pile.zarr --scene 12 --png scene12.png
+  graspfactory inspect cache/datasets/vgn-pile-….zarr --clutter-round 8 --seed 0   # rebuild a clutter round
   graspfactory validate data/pile.zarr                 # schema and value checks; non-zero exit on any problem
 
 Rerunning the same generate command resumes: committed shards are skipped; a larger --scenes grows the
@@ -102,6 +103,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from graspfactory.factory.store import open_dataset
     from graspfactory.labelers.stats import dataset_label_summary
 
+    if args.clutter_round is not None:
+        return _inspect_clutter_round(args)
     ds = open_dataset(args.url)
     if args.png and args.scene is None:
         raise UsageError("--png needs --scene N")
@@ -147,6 +150,35 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     if prov:
         print(f"  made by graspfactory {prov.get('packages', {}).get('graspfactory')} "
               f"git {str(prov.get('git_revision'))[:10]} on {prov.get('created_at')}")
+    return 0
+
+
+def _inspect_clutter_round(args: argparse.Namespace) -> int:
+    """``inspect TEST_DATASET --clutter-round N --seed S --objects K``: rebuild one clutter-removal round."""
+    from graspfactory.benchmarks.evaluators.clutter_removal import inspect_round
+
+    if args.scene is not None or args.png:
+        raise UsageError("--clutter-round takes no --scene / --png")
+    if args.clutter_round < 0 or args.objects < 1:
+        raise UsageError("--clutter-round must be >= 0 and --objects >= 1")
+    r = inspect_round(args.url, args.clutter_round, seed=args.seed, objects=args.objects,
+                      build_retries=args.build_retries, max_redraws=args.max_redraws)
+    if args.json:
+        print(json.dumps(r, indent=1))
+        return 0
+    print(f"clutter_removal round {r['round']} (seed {r['seed']}) of {args.url}: "
+          + (f"SKIPPED: {r['skipped']}" if r["skipped"] else
+             f"built from sub-stream {r['substream']} in {r['build_s']:.1f} s, {r['settle_steps']} settle steps"))
+    for why in r["redraws"]:
+        print(f"  abandoned {why}")
+    print(f"  objects drawn: {r['objects']}")
+    if not r["skipped"]:
+        print(f"  placed: {', '.join(r['placed'])}")
+        for n in r["notes"]:
+            print(f"  note: {n}")
+    for src, aid, note in r["library"]["repaired"]:
+        print(f"  library repaired {aid}: {note}")
+    print(f"  reproduce: {r['command']}")
     return 0
 
 
@@ -265,6 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--json", action="store_true", help="machine-readable summary")
     i.add_argument("--scene", type=int, metavar="N", help="global scene index")
     i.add_argument("--png", metavar="FILE", help="write a PNG: depth views, TSDF slice, object outlines, best grasps")
+    i.add_argument("--clutter-round", type=int, metavar="N",
+                   help="URL is a clutter_removal test dataset: rebuild round N as the evaluator does (the objects "
+                        "drawn, the sub-stream that built, why others were abandoned)")
+    i.add_argument("--seed", type=int, default=0, help="with --clutter-round: the cell's seed (default 0)")
+    i.add_argument("--objects", type=int, default=5, help="with --clutter-round: objects per round (default 5)")
+    i.add_argument("--build-retries", type=int, default=3, help="with --clutter-round: draws per sub-stream (3)")
+    i.add_argument("--max-redraws", type=int, default=3, help="with --clutter-round: re-draw sub-streams (3)")
     i.set_defaults(func=_cmd_inspect)
 
     v = sub.add_parser("validate", help="schema and value checks; exit status 1 on any problem",

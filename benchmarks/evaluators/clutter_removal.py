@@ -13,12 +13,22 @@ A *round* (deterministic per (cell seed, round index): every draw comes from ``s
 5. repeat from 2 until the table is clear, ``max_failures`` (2) consecutive failures, the model proposes nothing,
    or ``max_attempts``.
 
+A round survives a bad draw: its scene is built with ``build_retries`` draws of its stream; when none builds (or a
+settle between attempts outruns the physical speed bound, ``factory.scene.settle.speed_bound``), the round is
+re-drawn from the sub-stream ``stream_rng(seed, "eval", round, n)``, n = 1 .. ``max_redraws`` (the same
+replacement on every run and any number of workers), and recorded as skipped, with its reason, when none holds.
+The cell completes either way; the ``rounds`` table says per round which sub-stream was used, why earlier ones
+were abandoned and why a round was skipped, and ``rounds_redrawn`` / ``rounds_skipped`` / ``drops_redrawn`` count
+them. Each reason names the round's objects and seed and the command that rebuilds the round
+(``graspfactory inspect DATASET --clutter-round N --seed S --objects K``).
+
 Metrics (VGN's definitions): ``gsr`` = successful grasps / attempts over all rounds; ``dr`` (percent cleared)
 = objects removed by successful grasps / objects placed, over all rounds; ``gsr_round`` / ``dr_round`` the
 means over rounds (their standard deviations as ``*_round_std``). Rounds run in parallel on ``ctx.executor``.
 
 Raw tables: ``attempts`` (every attempt: round, attempt, pose, width, score, outcome, success, object removed,
-objects left) and ``rounds`` (per round: objects placed, attempts, successes, removed, end reason, and the first
+objects left) and ``rounds`` (per round: objects placed, attempts, successes, removed, end reason, sub-stream,
+re-draws and their reasons, skip reason, and the first
 observation a report can draw: a depth image of view 0 downsampled to ``depth_preview`` pixels wide, its
 intrinsics and camera pose, and the initial object poses).
 """
@@ -42,7 +52,7 @@ from graspfactory.labelers.gripper import GripperSpec
 from graspfactory.labelers.spec import PhysicsSpec
 from graspfactory.models.base import Observation
 
-END_REASONS = ("cleared", "failures", "no_grasp", "max_attempts")
+END_REASONS = ("cleared", "failures", "no_grasp", "max_attempts", "skipped")
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,7 @@ class ClutterRemovalParams:
     max_failures: int = 2  #: consecutive failed attempts that end a round
     max_attempts: int = 0  #: 0 = 2 × objects + 2
     build_retries: int = 3  #: scene builds retried (next draws of the round's stream) when a build fails
+    max_redraws: int = 3  #: sub-streams a round is re-drawn from when its own cannot be built (then: skipped)
     depth_preview: int = 80  #: px, width of the stored first-observation depth image (0 = none)
 
 
@@ -69,6 +80,7 @@ class RoundSetup:
     reuse: bool = True  #: reuse the round's render and settle models across attempts (same results); False: compile
     #: anew per attempt and fuse the per-view clouds too (the reference path of ``benchmarks/perf/bench_throughput.py``)
     precision: str = "auto"  #: the model's predict precision (``models.precision``), as the runner resolved it
+    dataset_url: str = ""  #: the test dataset (named in the reproduce command of a failed round)
 
 
 def physics_of(spec: Any) -> PhysicsSpec:
@@ -172,10 +184,14 @@ def settle_after(state: SceneState, T_world_obj: np.ndarray, keep: np.ndarray, s
     (centre outside [workspace_min, workspace_max], or below the table) are dropped. With ``return_index`` also
     the indices (into ``state``) of the objects that remain, in their order. ``models`` (with ``ids``, the
     round-initial index of each object of ``state``): the round's compiled settle models, reused when the same
-    objects remain (after a failed grasp) instead of compiling again (same physics, bit for bit)."""
+    objects remain (after a failed grasp) instead of compiling again (same physics, bit for bit).
+
+    Speed guard: a body faster than ``settle_spec.max_speed`` (default: twice the free fall from the top of the
+    scene to the workspace floor) raises ``SimulationBlowUp`` (stage ``clutter.settle``); the round is re-drawn."""
     from graspfactory.factory.scene import scene_model_from_state
+    from graspfactory.factory.scene.common import bounding_radius
     from graspfactory.factory.scene.mjcf import body_poses
-    from graspfactory.factory.scene.settle import outside_workspace, settle
+    from graspfactory.factory.scene.settle import SimulationBlowUp, outside_workspace, scene_speed_bound, settle
 
     idx = np.flatnonzero(keep)
     if len(idx) == 0:
@@ -189,8 +205,16 @@ def settle_after(state: SceneState, T_world_obj: np.ndarray, keep: np.ndarray, s
                         timestep)
     else:
         sm = scene_model_from_state(s, timestep=timestep)
-    settle(sm, np.ones(len(idx), bool), lin_tol=getattr(sp, "lin_tol", 5e-3), ang_tol=getattr(sp, "ang_tol", 0.05),
-           max_steps=int(getattr(sp, "max_steps", 3000)), min_steps=int(getattr(sp, "min_steps", 50)))
+    act = np.ones(len(idx), bool)
+    radii = np.array([bounding_radius(a) for a in s.assets])
+    bound = scene_speed_bound(sm, act, radii, float(np.asarray(state.workspace_min, float)[2]),
+                              getattr(sp, "max_speed", None))
+    res = settle(sm, act, lin_tol=getattr(sp, "lin_tol", 5e-3), ang_tol=getattr(sp, "ang_tol", 0.05),
+                 max_steps=int(getattr(sp, "max_steps", 3000)), min_steps=int(getattr(sp, "min_steps", 50)),
+                 max_speed=bound, speed_radii=radii)
+    if res.blowup is not None:
+        k = res.blowup.candidate
+        raise SimulationBlowUp("clutter.settle", k, s.assets[k].asset_id, res.blowup)
     T = body_poses(sm)
     lo = np.asarray(state.workspace_min, float).copy()
     lo[2] = min(lo[2], -0.02)
@@ -350,30 +374,124 @@ def first_observation(rec: SceneRecord, width: int) -> dict[str, Any]:
     return out
 
 
+def round_rng(seed: int, round_index: int, substream: int = 0) -> np.random.Generator:
+    """The generator of a round: its own stream ``stream_rng(seed, "eval", round)`` (sub-stream 0), or its
+    ``substream``-th re-draw ``stream_rng(seed, "eval", round, substream)``."""
+    if substream == 0:
+        return stream_rng(int(seed), "eval", int(round_index))
+    return stream_rng(int(seed), "eval", int(round_index), int(substream))
+
+
+def describe_objects(assets: Any) -> str:
+    """``asset id (largest extent cm, mass kg)`` of each object, comma separated (what an error names)."""
+    out = []
+    for a in assets:
+        ext = float(np.max(np.ptp(np.asarray(a.vertices), axis=0))) if len(np.asarray(a.vertices)) else 0.0
+        out.append(f"{a.asset_id} ({ext * 100:.1f} cm, {float(a.mass):.3g} kg)")
+    return ", ".join(out)
+
+
+def reproduce_command(setup: RoundSetup, round_index: int) -> str:
+    """The one command that rebuilds round ``round_index`` of this setup exactly as the evaluator does."""
+    p = setup.params
+    extra = "" if (p.build_retries, p.max_redraws) == (3, 3) else \
+        f" --build-retries {p.build_retries} --max-redraws {p.max_redraws}"
+    return (f"graspfactory inspect {setup.dataset_url or 'TEST_DATASET'} --clutter-round {int(round_index)} "
+            f"--seed {int(setup.seed)} --objects {int(p.objects)}{extra}")
+
+
+@dataclass(frozen=True)
+class RoundBuild:
+    """The scene of one round (:func:`build_round`).
+
+    substream : 0 = the round's own stream, n >= 1 its n-th re-draw.  state : the settled scene (None: skipped).
+    rng : the round's generator after the build (the attempts continue on it).  objects : ``describe_objects`` of
+    the draw that was built (or the last one tried).  redraws : why each earlier sub-stream was abandoned.
+    skipped : why the round has no scene ("" when it has one).
+    """
+
+    round: int
+    substream: int
+    state: SceneState | None
+    rng: np.random.Generator | None
+    objects: str
+    redraws: tuple[str, ...] = ()
+    skipped: str = ""
+
+
+#: what a failed build may raise: scene-building bounds, MuJoCo's compile errors (ValueError), a library problem
+BUILD_ERRORS: tuple[type[BaseException], ...] = (RuntimeError, ValueError, ArithmeticError, KeyError, IndexError)
+
+
+def build_round(setup: RoundSetup, round_index: int, first_substream: int = 0,
+                redraws: tuple[str, ...] = ()) -> RoundBuild:
+    """Build round ``round_index``'s scene: ``build_retries`` draws (objects, then the layout) of each sub-stream
+    from ``first_substream`` to ``max_redraws``; the first draw that builds wins. ``redraws``: reasons of
+    sub-streams already abandoned (carried into the result)."""
+    from graspfactory.factory.scene import build_scene
+
+    p, o = setup.params, setup.spec.objects
+    reasons = list(redraws)
+    objects = ""
+    for n in range(int(first_substream), max(0, int(p.max_redraws)) + 1):
+        rng = round_rng(setup.seed, round_index, n)
+        last = ""
+        tries = max(1, int(p.build_retries))
+        for _ in range(tries):
+            assets = setup.library.sample(rng, int(p.objects), o.size, o.density, o.friction, scale_dist=o.scale)
+            objects = describe_objects(assets)
+            try:
+                state = build_scene(setup.spec, assets, rng)
+            except BUILD_ERRORS as e:
+                last = f"{type(e).__name__}: {e}"
+                continue
+            return RoundBuild(int(round_index), n, state, rng, objects, tuple(reasons))
+        reasons.append(f"sub-stream {n}: the scene could not be built ({tries} draws); last draw [{objects}]: {last}")
+    why = (f"clutter_removal round {round_index} (seed {setup.seed}) skipped: no scene in "
+           f"{max(0, int(p.max_redraws)) + 1} sub-streams x {max(1, int(p.build_retries))} draws; "
+           f"{reasons[-1] if reasons else ''}; reproduce: {reproduce_command(setup, round_index)}")
+    return RoundBuild(int(round_index), int(p.max_redraws), None, None, objects, tuple(reasons), skipped=why)
+
+
+def _skipped_row(b: RoundBuild, objects: int = 0) -> dict[str, Any]:
+    return {"round": b.round, "objects": 0, "attempts": 0, "successes": 0, "removed": 0, "gsr": 0.0, "dr": 0.0,
+            "end": "skipped", "substream": b.substream, "redraws": len(b.redraws), "redraw_reasons": list(b.redraws),
+            "drops_redrawn": 0, "skipped": b.skipped, "tried_objects": b.objects}
+
+
 def round_task(round_index: int, setup: RoundSetup, timer: dict[str, float] | None = None
                ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Build round ``round_index``'s test scene and run it (module level, for the executors). ``timer``: see
-    :func:`clutter_round` (the scene build is added under "build")."""
-    t0 = time.process_time()
-    from graspfactory.factory.scene import build_scene
-    from graspfactory.factory.scene.settle import SceneBuildError
+    :func:`clutter_round` (the scene build is added under "build").
 
-    rng = stream_rng(int(setup.seed), "eval", int(round_index))
-    o = setup.spec.objects
-    err: Exception | None = None
-    for _ in range(max(1, setup.params.build_retries)):
-        assets = setup.library.sample(rng, int(setup.params.objects), o.size, o.density, o.friction, scale_dist=o.scale)
+    Never fails on a bad draw: a round whose scene cannot be built, or whose simulation blows up between attempts
+    (``SimulationBlowUp``), is re-drawn from the next sub-stream (:func:`build_round`), and skipped — a round row
+    with ``end: skipped`` and the reason — when ``max_redraws`` sub-streams did not give one."""
+    from graspfactory.factory.scene import REDRAW_PREFIX
+    from graspfactory.factory.scene.settle import SimulationBlowUp
+
+    first, reasons = 0, ()
+    while True:
+        t0 = time.process_time()
+        b = build_round(setup, round_index, first, reasons)
+        if timer is not None:
+            timer["build"] = timer.get("build", 0.0) + time.process_time() - t0
+        if b.state is None:
+            return [], _skipped_row(b)
         try:
-            state = build_scene(setup.spec, assets, rng)
-            break
-        except SceneBuildError as e:
-            err = e
-    else:
-        raise RuntimeError(f"clutter_removal round {round_index}: the scene could not be built "
-                           f"({setup.params.build_retries} tries): {err}")
-    if timer is not None:
-        timer["build"] = timer.get("build", 0.0) + time.process_time() - t0
-    return clutter_round(setup, state, rng, round_index, timer)
+            attempts, row = clutter_round(setup, b.state, b.rng, round_index, timer)
+        except SimulationBlowUp as e:
+            reasons = (*b.redraws, f"sub-stream {b.substream}: {e} between attempts; objects [{b.objects}]")
+            first = b.substream + 1
+            if first > int(setup.params.max_redraws):
+                why = (f"clutter_removal round {round_index} (seed {setup.seed}) skipped: {reasons[-1]}; reproduce: "
+                       f"{reproduce_command(setup, round_index)}")
+                return [], _skipped_row(RoundBuild(b.round, b.substream, None, None, b.objects, reasons, why))
+            continue
+        row.update(substream=b.substream, redraws=len(b.redraws), redraw_reasons=list(b.redraws),
+                   drops_redrawn=sum(str(n).startswith(REDRAW_PREFIX) for n in b.state.removed), skipped="",
+                   tried_objects=b.objects)
+        return attempts, row
 
 
 def round_library(ctx: EvalContext) -> Any:
@@ -382,7 +500,12 @@ def round_library(ctx: EvalContext) -> Any:
     if "library" in ctx.extra:
         return ctx.extra["library"]
     if ctx.dataset is not None and hasattr(ctx.dataset, "library"):
-        return ctx.dataset.library
+        # a dataset stores hulls only for the meshes its scenes used: decompose the others (cached) so that no
+        # round drops an object without collision parts (it fell through the table: issue 29's 147 m/s)
+        from graspfactory.factory.assets import complete_hulls
+
+        o = ctx.scene_spec.objects
+        return complete_hulls(ctx.dataset.library, o.decomposition, cache_dir=o.cache_dir)
     from graspfactory.factory.pipeline.generate import build_object_library
 
     spec = ctx.scene_spec
@@ -402,6 +525,12 @@ class ClutterRemoval:
         MetricInfo("gsr_round_std", higher_is_better=False, doc="standard deviation over rounds"),
         MetricInfo("dr_round_std", higher_is_better=False, doc="standard deviation over rounds"),
         MetricInfo("attempts_per_round", unit="attempts", higher_is_better=False),
+        MetricInfo("rounds_redrawn", unit="rounds", higher_is_better=False,
+                   doc="rounds built from a re-draw sub-stream (their own could not be built or blew up)"),
+        MetricInfo("rounds_skipped", unit="rounds", higher_is_better=False,
+                   doc="rounds without a scene after every sub-stream (left out of every other metric)"),
+        MetricInfo("drops_redrawn", unit="drops", higher_is_better=False,
+                   doc="drops re-drawn by the scene builder's speed guard inside the rounds"),
     )
 
     def evaluate(self, ctx: EvalContext) -> EvalResult:
@@ -413,7 +542,7 @@ class ClutterRemoval:
             raise ValueError(f"clutter_removal: rounds and objects must be >= 1, got {p.rounds}, {p.objects}")
         setup = RoundSetup(spec=ctx.scene_spec, library=round_library(ctx), model=ctx.model, gripper=gripper_of(ctx),
                            physics=physics_of(ctx.scene_spec), params=p, seed=int(ctx.seed),
-                           precision=ctx.precision)
+                           precision=ctx.precision, dataset_url=str(getattr(ctx.dataset, "url", "") or ""))
         return summarise(run_rounds(ctx.executor, setup, p.rounds))
 
 
@@ -436,7 +565,11 @@ def run_rounds(executor: Any, setup: RoundSetup, rounds: int) -> tuple[list[dict
 
 
 def summarise(res: tuple[list[dict[str, Any]], list[dict[str, Any]]]) -> EvalResult:
-    attempts, rounds = res
+    attempts, all_rounds = res
+    rounds = [r for r in all_rounds if r.get("end") != "skipped"]
+    if all_rounds and not rounds:
+        raise RuntimeError(f"clutter_removal: every one of the {len(all_rounds)} rounds was skipped; first: "
+                           f"{all_rounds[0].get('skipped', '')}")
     n_att = len(attempts)
     succ = sum(a["success"] for a in attempts)
     placed = sum(r["objects"] for r in rounds)
@@ -450,11 +583,47 @@ def summarise(res: tuple[list[dict[str, Any]], list[dict[str, Any]]]) -> EvalRes
          MetricValue("dr_round", float(d.mean()) if R else 0.0, "all", R),
          MetricValue("gsr_round_std", float(g.std()) if len(g) else 0.0, "all", len(g)),
          MetricValue("dr_round_std", float(d.std()) if R else 0.0, "all", R),
-         MetricValue("attempts_per_round", n_att / R if R else 0.0, "all", R)]
+         MetricValue("attempts_per_round", n_att / R if R else 0.0, "all", R),
+         MetricValue("rounds_redrawn", float(sum(int(r.get("substream", 0)) > 0 for r in rounds)), "all",
+                     len(all_rounds)),
+         MetricValue("rounds_skipped", float(len(all_rounds) - R), "all", len(all_rounds)),
+         MetricValue("drops_redrawn", float(sum(int(r.get("drops_redrawn", 0)) for r in rounds)), "all", R)]
     # the first observation of each round in the layout ``reports/figures.py`` draws (``round_views``)
     views = [{"round": r["round"], "height": r["depth_shape"][0], "width": r["depth_shape"][1], "depth": r["depth"]}
              for r in rounds if r.get("depth_shape")]
-    raw = {"attempts": pd.DataFrame(attempts), "rounds": pd.DataFrame(rounds)}
+    raw = {"attempts": pd.DataFrame(attempts), "rounds": pd.DataFrame(all_rounds)}
     if views:
         raw["round_views"] = pd.DataFrame(views)
     return EvalResult(tuple(m), raw)
+
+
+def inspect_round(dataset_url: str, round_index: int, *, seed: int = 0, objects: int = 5, build_retries: int = 3,
+                  max_redraws: int = 3) -> dict[str, Any]:
+    """Rebuild round ``round_index`` of a ``clutter_removal`` cell exactly as the evaluator does — the test dataset's
+    stored spec and library (hulls completed), the cell's ``seed``, ``objects`` per round — and describe it: the
+    sub-stream that built, why earlier ones were abandoned, the objects and the builder's notes (removals,
+    re-drawn drops). What ``graspfactory inspect DATASET --clutter-round N`` prints."""
+    import types
+
+    from graspfactory.factory.spec.schema import SceneSpec
+    from graspfactory.factory.store import open_dataset
+
+    ds = open_dataset(dataset_url)
+    spec = SceneSpec.from_dict(ds.spec_dict)
+    lib = round_library(types.SimpleNamespace(extra={}, dataset=ds, scene_spec=spec))
+    params = ClutterRemovalParams(rounds=int(round_index) + 1, objects=int(objects), build_retries=int(build_retries),
+                                  max_redraws=int(max_redraws))
+    setup = RoundSetup(spec=spec, library=lib, model=None, gripper=None, physics=None, params=params, seed=int(seed),
+                       dataset_url=str(dataset_url))
+    t0 = time.perf_counter()
+    b = build_round(setup, int(round_index))
+    out: dict[str, Any] = {"round": b.round, "seed": int(seed), "substream": b.substream, "objects": b.objects,
+                           "redraws": list(b.redraws), "skipped": b.skipped, "build_s": time.perf_counter() - t0,
+                           "library": {"assets": len(lib.assets), "repaired": [list(r) for r in lib.repaired]},
+                           "command": reproduce_command(setup, int(round_index))}
+    if b.state is not None:
+        out["placed"] = [a.asset_id for a in b.state.assets]
+        out["notes"] = list(b.state.removed)
+        out["T_world_obj"] = np.asarray(b.state.T_world_obj, float).round(5).tolist()
+        out["settle_steps"] = int(b.state.settle_steps)
+    return out

@@ -15,7 +15,15 @@ from graspfactory.factory.assets.decompose import (
     default_cache_dir,
     run_coacd,
 )
-from graspfactory.factory.assets.library import ObjectLibrary, build_library, scale_asset, split_of
+from graspfactory.factory.assets.checks import clean_parts, simulation_problem, sliver_reason
+from graspfactory.factory.assets.library import (
+    ObjectLibrary,
+    build_library,
+    checked_parts,
+    complete_hulls,
+    scale_asset,
+    split_of,
+)
 from graspfactory.factory.assets.mesh import (
     MeshRejected,
     PreparedMesh,
@@ -40,4 +48,5 @@ __all__ = [
     "run_coacd", "default_cache_dir", "MeshRejected", "PreparedMesh", "load_mesh_file", "prepare_mesh",
     "mass_properties", "mesh_hash", "SOURCES", "RawAsset", "primitive_mesh", "pybullet_data_path", "DECOMPOSITIONS",
     "ObjectSource", "ObjectsSpec", "PrimitivesSource", "PybulletSource", "MeshDirSource", "DecompositionSpec",
+    "complete_hulls", "checked_parts", "clean_parts", "simulation_problem", "sliver_reason",
 ]

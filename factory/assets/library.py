@@ -17,7 +17,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspfactory.factory.assets.decompose import DECOMPOSITIONS, Hull, HullCache, decompose, default_cache_dir
+from graspfactory.factory.assets.checks import clean_parts
+from graspfactory.factory.assets.decompose import (
+    DECOMPOSITIONS,
+    Hull,
+    HullCache,
+    convex_hull,
+    decompose,
+    default_cache_dir,
+)
 from graspfactory.factory.assets.mesh import MeshRejected, mass_properties, mesh_hash, normalised_mesh, prepare_mesh
 from graspfactory.factory.assets.sources import RawAsset
 from graspfactory.factory.assets.spec import SOURCES, ObjectsSpec
@@ -26,10 +34,27 @@ from graspfactory.factory.core.payloads import ObjectAsset
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ObjectLibrary", "build_library", "split_of", "scale_asset", "Rejection", "HullJob", "run_hull_job"]
+__all__ = ["ObjectLibrary", "build_library", "split_of", "scale_asset", "Rejection", "HullJob", "run_hull_job",
+           "checked_parts", "complete_hulls"]
 
 #: (source, name, reason)
 Rejection = tuple[str, str, str]
+
+
+def checked_parts(asset_id: str, vertices: np.ndarray, parts: Sequence[Hull]) -> tuple[tuple[Hull, ...], tuple[str, ...]]:
+    """The convex parts of a mesh (``vertices`` (V, 3) m, object frame) that can be collision geoms
+    (:func:`factory.assets.checks.clean_parts`: zero-volume and sliver parts dropped), and a note per change.
+    When no part is left the mesh's convex hull is its one part (a mesh that passed ``prepare_mesh`` is no
+    sliver, so its hull is a valid part)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    extent = float(np.max(np.ptp(v, axis=0))) if len(v) else 0.0
+    keep, notes = clean_parts(parts, extent)
+    if not keep:
+        keep = (convex_hull(v),)
+        notes = (*notes, "no usable part left: the mesh's convex hull is its collision part")
+    for n in notes:
+        log.info("%s: %s", asset_id, n)
+    return keep, notes
 
 
 def split_of(asset_id: str, test_fraction: float) -> str:
@@ -74,6 +99,8 @@ class ObjectLibrary(AssetIndex):
     assets : tuple[ObjectAsset] — base assets of the selected split, unit scale (metres), density 1000 kg/m³
         placeholder, in a deterministic order (sources in spec order, then by id).
     rejected : tuple[(source, name, reason)] — meshes that failed to load or repair.
+    repaired : tuple[(source, asset id, note)] — convex parts dropped before any simulation (zero-volume or
+        sliver parts, :func:`checked_parts`), one entry per change.
     cache_hits / cache_misses : CoACD cache lookups during the build.
     """
 
@@ -85,6 +112,7 @@ class ObjectLibrary(AssetIndex):
     #: their ``hulls`` are ``()`` until :meth:`with_hulls` fills them.
     deferred: dict[str, HullJob] = field(default_factory=dict)
     cache: HullCache | None = None
+    repaired: tuple[Rejection, ...] = ()
 
     def jobs(self, asset_indices: Sequence[int] | None = None) -> dict[str, HullJob]:
         """Cache key → job of the deferred *cached* (CoACD) decompositions of these assets (default: all) that the
@@ -111,13 +139,20 @@ class ObjectLibrary(AssetIndex):
         assets = list(self.assets)
         deferred = dict(self.deferred)
         hits = misses = 0
+        repaired = list(self.repaired)
+
+        def finish(a: ObjectAsset, parts: Sequence[Hull]) -> ObjectAsset:
+            keep, notes = checked_parts(a.asset_id, a.vertices, parts)
+            repaired.extend((a.source, a.asset_id, n) for n in notes)
+            return dataclasses.replace(a, hulls=keep)
+
         for i in sorted(set(int(x) for x in asset_indices)):
             a = assets[i]
             j = deferred.pop(a.asset_id, None)
             if j is None:
                 continue
             if not j.cached:  # object frame already: exactly what the eager build computes
-                assets[i] = dataclasses.replace(a, hulls=tuple(run_hull_job(j)))
+                assets[i] = finish(a, run_hull_job(j))
                 continue
             parts = computed.get(j.key)
             if parts is None:
@@ -127,9 +162,9 @@ class ObjectLibrary(AssetIndex):
                 misses += 1
             if parts is None:
                 raise RuntimeError(f"no decomposition of {a.asset_id} (cache key {j.key[:12]}…): compute it first")
-            assets[i] = dataclasses.replace(a, hulls=tuple((v * j.extent + j.centre, f) for v, f in parts))
+            assets[i] = finish(a, [(v * j.extent + j.centre, f) for v, f in parts])
         return dataclasses.replace(self, assets=tuple(assets), deferred=deferred, cache_hits=self.cache_hits + hits,
-                                   cache_misses=self.cache_misses + misses)
+                                   cache_misses=self.cache_misses + misses, repaired=tuple(repaired))
 
     def with_known_hulls(self, hulls_by_id: Mapping[str, Sequence[Hull]]) -> ObjectLibrary:
         """A library whose deferred assets named in ``hulls_by_id`` (asset id → convex parts, object frame, as a
@@ -317,9 +352,53 @@ def build_library(objects_spec: ObjectsSpec, *, base_dir: str | os.PathLike[str]
         if key not in pending:
             cache.hits += 1
         hulls[aid] = tuple((v * extent + centre, f) for v, f in parts)
+    repaired: list[Rejection] = []
+    for raw, p in prepared:
+        if hulls[raw.asset_id]:  # deferred ones are checked when filled in (ObjectLibrary.with_hulls)
+            hulls[raw.asset_id], notes = checked_parts(raw.asset_id, p.vertices, hulls[raw.asset_id])
+            repaired.extend((raw.source, raw.asset_id, n) for n in notes)
     assets = [_asset(raw, p, hulls[raw.asset_id], objects_spec) for raw, p in prepared]
     return ObjectLibrary(tuple(assets), tuple(rejected), cache.hits - h0, cache.misses - m0, deferred=deferred,
-                         cache=cache)
+                         cache=cache, repaired=tuple(repaired))
+
+
+def complete_hulls(library: object, decomposition: object, *,
+                   cache_dir: str | os.PathLike[str] | HullCache | None = None) -> ObjectLibrary:
+    """An :class:`ObjectLibrary` of the same assets in which every asset carries convex parts.
+
+    A dataset's stored library holds hulls only for the meshes its scenes used (decomposition is lazy), so a
+    consumer that draws *other* objects from it (clutter-removal rounds draw from the whole test split) must
+    decompose the rest first: an object without parts has no collision geom and falls through the table. The
+    missing ones are decomposed here with ``decomposition`` (a :class:`DecompositionSpec`: the dataset spec's
+    ``objects.decomposition``; CoACD results come from / go to the hull cache, so this is what generation
+    would have computed), and checked like every part (:func:`checked_parts`). Assets that have hulls keep them.
+
+    library : anything with ``assets`` (and optionally ``rejected``): an ObjectLibrary or a StoredLibrary.
+    """
+    from graspfactory.factory.assets.mesh import mass_properties
+
+    cache = cache_dir if isinstance(cache_dir, HullCache) else HullCache(cache_dir or default_cache_dir())
+    assets = list(getattr(library, "assets"))
+    rejected = tuple(tuple(r) for r in (getattr(library, "rejected", ()) or ()))
+    repaired = list(getattr(library, "repaired", ()) or ())
+    method = str(getattr(decomposition, "method", "coacd"))
+    params = decomposition.coacd_params() if hasattr(decomposition, "coacd_params") else {}
+    h0, m0 = cache.hits, cache.misses
+    for i, a in enumerate(assets):
+        if a.hulls:
+            continue
+        v, f = np.asarray(a.vertices, np.float64), np.asarray(a.faces, np.int32)
+        vol = mass_properties(v, f)[0]
+        hv, hf = convex_hull(v)
+        convex = bool(mass_properties(hv, hf)[0] <= vol * (1 + 1e-6) + 1e-15)
+        parts = decompose(v, f, convex=convex, method=method, params=params,
+                          cache=cache if DECOMPOSITIONS.get(method).cached else None)
+        keep, notes = checked_parts(a.asset_id, v, parts)
+        repaired.extend((a.source, a.asset_id, n) for n in notes)
+        assets[i] = dataclasses.replace(a, hulls=keep)
+        log.info("decomposed %s for simulation (%d parts; its dataset stored none)", a.asset_id, len(keep))
+    return ObjectLibrary(tuple(assets), rejected, cache.hits - h0, cache.misses - m0, cache=cache,
+                         repaired=tuple(repaired))
 
 
 def volume_of(asset: ObjectAsset) -> float:

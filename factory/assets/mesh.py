@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspfactory.factory.assets.checks import sliver_reason
+
 log = logging.getLogger(__name__)
 
 __all__ = ["MeshRejected", "PreparedMesh", "load_mesh_file", "prepare_mesh", "mesh_hash", "normalised_mesh",
@@ -64,8 +66,9 @@ def prepare_mesh(mesh, scale: float | np.ndarray = 1.0) -> PreparedMesh:
     """Scale, clean and check a mesh; centre it at its centre of mass.
 
     Repair steps: merge duplicate vertices (ignoring UVs/normals), drop degenerate and duplicate faces, fill
-    small holes, fix winding and make the volume positive. A mesh that is still not watertight, or has no
-    volume, raises :class:`MeshRejected` with the reason.
+    small holes, fix winding and make the volume positive. A mesh that is still not watertight, has no
+    volume, or is a sliver (thinner than ``checks.MIN_THICKNESS_RATIO`` of its extent: it would tunnel through
+    the table) raises :class:`MeshRejected` with the reason.
     """
     trimesh = _trimesh()
     if len(mesh.faces) == 0:
@@ -104,6 +107,9 @@ def prepare_mesh(mesh, scale: float | np.ndarray = 1.0) -> PreparedMesh:
     ext = float(np.max(m.extents))
     if not m.volume > 1e-12 * max(ext, 1e-9) ** 3 or m.volume <= 0:
         raise MeshRejected(f"no enclosed volume (volume {m.volume:.3g} m^3)")
+    sliver = sliver_reason(np.asarray(m.vertices, dtype=np.float64))
+    if sliver:
+        raise MeshRejected(sliver)
     com = np.asarray(m.center_mass, dtype=np.float64)
     v = np.asarray(m.vertices, dtype=np.float64) - com
     f = np.asarray(m.faces, dtype=np.int32)

@@ -10,10 +10,18 @@ import numpy as np
 
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
 from graspfactory.factory.scene.mjcf import SceneModel, body_poses
-from graspfactory.factory.scene.settle import SceneBuildError, disable_object, outside_workspace, penetrations, settle
+from graspfactory.factory.scene.settle import (
+    SceneBuildError,
+    SimulationBlowUp,
+    disable_object,
+    outside_workspace,
+    penetrations,
+    scene_speed_bound,
+    settle,
+)
 from graspfactory.factory.scene.spec import SettleSpec
 
-__all__ = ["Workspace", "random_rotation", "yaw_rotation", "bounding_radius", "finish_scene"]
+__all__ = ["Workspace", "random_rotation", "yaw_rotation", "bounding_radius", "finish_scene", "guarded_settle"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,24 @@ def bounding_radius(asset: ObjectAsset) -> float:
     return float(np.linalg.norm(v, axis=1).max())
 
 
+def guarded_settle(sm: SceneModel, assets: Sequence[ObjectAsset], active: np.ndarray, z_floor: float,
+                   params: SettleSpec, stage: str, *, lin_tol: float | None = None, ang_tol: float | None = None,
+                   max_steps: int | None = None, radii: np.ndarray | None = None):
+    """:func:`settle` with the speed guard: the bound of ``params.max_speed`` (or automatic, from the top of the
+    active objects down to ``z_floor``, m); raises :class:`SimulationBlowUp` naming ``stage`` and the object.
+    ``lin_tol`` / ``ang_tol`` / ``max_steps`` override those of ``params``. Returns the :class:`SettleResult`."""
+    radii = np.array([bounding_radius(a) for a in assets]) if radii is None else radii
+    bound = scene_speed_bound(sm, active, radii, z_floor, getattr(params, "max_speed", None))
+    res = settle(sm, active, lin_tol=params.lin_tol if lin_tol is None else lin_tol,
+                 ang_tol=params.ang_tol if ang_tol is None else ang_tol,
+                 max_steps=params.max_steps if max_steps is None else max_steps, min_steps=params.min_steps,
+                 radii=radii, max_speed=bound)
+    if res.blowup is not None:
+        k = res.blowup.candidate
+        raise SimulationBlowUp(stage, k, assets[k].asset_id, res.blowup)
+    return res
+
+
 def finish_scene(
     sm: SceneModel,
     assets: Sequence[ObjectAsset],
@@ -71,13 +97,15 @@ def finish_scene(
     notes: list[str],
     steps_so_far: int = 0,
     what: str = "objects.count",
+    stage: str = "settle",
 ) -> SceneState:
     """Settle the active objects, remove those outside the workspace or interpenetrating (deeper than
     ``params.penetration_tol``), re-settle after a removal, and return the :class:`SceneState` of the
     objects that remain (renumbered 0..K'-1 in their original order).
 
     Raises :class:`SceneBuildError` when the scene does not come to rest within
-    ``params.max_steps`` or when no object remains.
+    ``params.max_steps`` or when no object remains, :class:`SimulationBlowUp` (naming ``stage``) when a body
+    outruns the speed guard (``params.max_speed``).
     """
     import mujoco
 
@@ -86,8 +114,7 @@ def finish_scene(
     steps = steps_so_far
     # each removal round removes >= 1 object, so K + 1 rounds bound the loop
     for _ in range(len(assets) + 1):
-        res = settle(sm, active, lin_tol=params.lin_tol, ang_tol=params.ang_tol, max_steps=params.max_steps,
-                     min_steps=params.min_steps, radii=radii)
+        res = guarded_settle(sm, assets, active, float(ws.lo[2]), params, stage, radii=radii)
         steps += res.steps
         if not res.settled:
             raise SceneBuildError(

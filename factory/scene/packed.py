@@ -103,7 +103,8 @@ def packed_scene(
         disable_object(sm, int(k))
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
-    return finish_scene(sm, assets, placed, ws, settle_params, notes, what=f"objects.count / {key}.margin")
+    return finish_scene(sm, assets, placed, ws, settle_params, notes, what=f"objects.count / {key}.margin",
+                        stage="packed.settle")
 
 
 def build_packed(layout: PackedLayout, assets: Sequence[ObjectAsset], rng: np.random.Generator, ws: Workspace) -> SceneState:

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
-from graspfactory.factory.scene.common import Workspace, bounding_radius, finish_scene, random_rotation
+from graspfactory.factory.scene.common import Workspace, bounding_radius, finish_scene, guarded_settle, random_rotation
 from graspfactory.factory.scene.mjcf import compile_scene, scene_mjspec
-from graspfactory.factory.scene.settle import SceneBuildError, settle
+from graspfactory.factory.scene.settle import SceneBuildError, SimulationBlowUp
 from graspfactory.factory.scene.spec import DEFAULT_SETTLE, LAYOUTS, Layout, PileLayout, SettleSpec
 
 __all__ = ["pile_scene", "build_pile"]
@@ -106,6 +106,8 @@ def pile_scene(
         T = _drop_poses(rng, radii, (cx, cy), area, drop_height)
         try:
             return _simulate(assets, T, ws, box_size, box_height, settle_params, key)
+        except SimulationBlowUp:  # not slow settling: the caller re-draws from a sub-stream (factory.scene.redraw)
+            raise
         except SceneBuildError as e:
             last = e
     raise SceneBuildError(f"pile failed {max_attempts} drops (raise {key}.max_attempts); last error: {last}")
@@ -136,8 +138,9 @@ def _simulate(assets, T, ws: Workspace, box_size, box_height: float, settle_para
     if walls:
         # the box only has to hold the pile together while it forms: looser tolerances, half the step cap
         radii = np.array([bounding_radius(a) for a in assets])
-        first = settle(sm, active, lin_tol=4 * settle_params.lin_tol, ang_tol=4 * settle_params.ang_tol,
-                       max_steps=max(1, settle_params.max_steps // 2), min_steps=settle_params.min_steps, radii=radii)
+        first = guarded_settle(sm, assets, active, float(ws.lo[2]), settle_params, "pile.drop",
+                               lin_tol=4 * settle_params.lin_tol, ang_tol=4 * settle_params.ang_tol,
+                               max_steps=max(1, settle_params.max_steps // 2), radii=radii)
         steps = first.steps
         # remove the box (no recompile: its geoms stop colliding) and settle again
         for name in walls:
@@ -150,7 +153,7 @@ def _simulate(assets, T, ws: Workspace, box_size, box_height: float, settle_para
                 f"({first.max_lin:.3g} m/s); raise {settle_params.key}.max_steps to wait longer"
             )
     return finish_scene(sm, assets, active, ws, settle_params, notes, steps_so_far=steps,
-                        what=f"objects.count / {key}.drop_area")
+                        what=f"objects.count / {key}.drop_area", stage="pile.settle" if walls else "pile.drop")
 
 
 def build_pile(layout: PileLayout, assets: Sequence[ObjectAsset], rng: np.random.Generator, ws: Workspace) -> SceneState:

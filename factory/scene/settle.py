@@ -5,21 +5,65 @@ Irregular convex hulls on soft contacts creep at about mm/s and rock in place fo
 means: every active object's *mean* linear speed over a window of steps is below ``lin_tol`` (m/s)
 and its mean angular speed below ``ang_tol`` (rad/s), for ``consecutive`` windows in a row (one
 window could straddle the apex of a bounce). The step cap bounds the loop.
+
+A *speed guard* watches every settle: a body faster than a physical bound (see :func:`speed_bound`: nothing in a
+scene adds energy, so no body released at rest can outrun the free fall from the top of the scene) is a
+simulation blow-up, not slow settling; :func:`settle` stops at once and reports it (:class:`BlowUp`), and the
+layouts raise :class:`SimulationBlowUp` naming the stage and the object (``factory.scene.redraw`` re-draws).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from graspfactory.factory.scene.mjcf import SceneModel, body_poses
 
-__all__ = ["SceneBuildError", "SettleResult", "settle", "disable_object", "penetrations", "outside_workspace"]
+__all__ = ["SceneBuildError", "SimulationBlowUp", "UnsimulatableObject", "BlowUp", "SettleResult", "settle",
+           "speed_bound", "scene_speed_bound", "surface_speeds", "disable_object", "penetrations",
+           "outside_workspace", "GRAVITY"]
+
+GRAVITY = 9.81  #: m/s², MuJoCo's default gravity (the scene models keep it)
 
 
 class SceneBuildError(RuntimeError):
     """A bounded loop of scene building hit its bound. The message names the spec parameter to change."""
+
+
+class UnsimulatableObject(SceneBuildError):
+    """An object cannot be dropped (no collision parts, a degenerate part, a non-physical inertia): raised before
+    any simulation; ``problems`` lists (candidate index, asset id, reason)."""
+
+    def __init__(self, problems: list[tuple[int, str, str]]) -> None:
+        self.problems = list(problems)
+        super().__init__("; ".join(f"candidate {k} ({aid}) cannot be simulated: {why}" for k, aid, why in problems))
+
+
+@dataclass(frozen=True)
+class BlowUp:
+    """A body above the speed bound during a settle: ``candidate`` (object index k of the model), its ``speed``
+    (m/s: centre-of-mass speed, or angular speed × bounding radius / 2 when that is larger; ``inf`` for a
+    non-finite state), the ``bound`` (m/s) and the ``step`` (of that settle) at which it was seen."""
+
+    candidate: int
+    speed: float
+    bound: float
+    step: int
+
+
+class SimulationBlowUp(SceneBuildError):
+    """A simulation of scene building exceeded the physical speed bound. ``stage`` names the phase (``pile.drop``,
+    ``pile.settle``, ``packed.settle``, ``single.settle``, ``clutter.settle``), ``candidate`` the object index in
+    the simulated scene, ``asset_id`` its asset. Re-drawing (``factory.scene.redraw``) is the remedy, not
+    retrying the same draw."""
+
+    def __init__(self, stage: str, candidate: int, asset_id: str, blowup: BlowUp) -> None:
+        self.stage, self.candidate, self.asset_id = stage, int(candidate), str(asset_id)
+        self.speed, self.bound, self.step = float(blowup.speed), float(blowup.bound), int(blowup.step)
+        super().__init__(f"[{stage}] candidate {candidate} ({asset_id}) reached {self.speed:.3g} m/s, above the "
+                         f"physical bound {self.bound:.3g} m/s, at step {self.step}: a simulation blow-up")
 
 
 @dataclass(frozen=True)
@@ -28,6 +72,49 @@ class SettleResult:
     settled: bool
     max_lin: float  #: m/s, largest linear speed of an active object at the end
     max_ang: float  #: rad/s
+    blowup: BlowUp | None = None  #: the first body above ``max_speed`` (the settle stopped there), else None
+
+
+def speed_bound(drop: float, *, factor: float = 2.0, floor: float = 2.0) -> float:
+    """m/s: ``factor`` × the free-fall speed sqrt(2 g ``drop``) (``drop``: m, the largest height a body can fall
+    in the scene), at least ``floor``. Energy is conserved or lost in a scene of bodies released at rest, so a
+    centre of mass can only exceed sqrt(2 g drop) by taking energy from heavier neighbours; the factor 2 leaves
+    room for that, a blow-up (147 m/s after 15 s of free fall through the table) is far above it."""
+    return max(float(floor), float(factor) * math.sqrt(2.0 * GRAVITY * max(float(drop), 0.0)))
+
+
+def scene_speed_bound(sm: SceneModel, active: np.ndarray, radii: np.ndarray | None, z_floor: float,
+                      max_speed: float | None = None) -> float:
+    """The bound of a settle of ``sm``: ``max_speed`` when given (m/s), else :func:`speed_bound` of the drop from
+    the highest top of an active object (centre z + bounding radius) down to ``z_floor`` (m, the workspace floor)."""
+    if max_speed is not None:
+        return float(max_speed)
+    a = np.asarray(active)
+    act = np.flatnonzero(a) if a.dtype == bool else a.astype(np.int64)
+    if len(act) == 0:
+        return speed_bound(0.0)
+    z = sm.data.xpos[sm.body_ids[act], 2]
+    r = np.zeros(len(act)) if radii is None else np.asarray(radii, dtype=np.float64)[act]
+    top = float(np.max(z + r)) if np.all(np.isfinite(z)) else 0.0
+    return speed_bound(top - float(z_floor))
+
+
+def surface_speeds(sm: SceneModel, act: np.ndarray, radii: np.ndarray | None) -> np.ndarray:
+    """(len(act),) m/s: per free body, max(|v_com|, |ω| r / 2) from ``data.qvel`` (r: bounding radius, m; 0
+    without radii); inf where the state is not finite. Objects without a free joint read 0."""
+    d = sm.data
+    out = np.zeros(len(act))
+    for i, k in enumerate(act):
+        a = int(sm.qvel_adr[k])
+        if a < 0:
+            continue
+        v = np.asarray(d.qvel[a:a + 6], dtype=np.float64)
+        if not np.all(np.isfinite(v)) or not np.all(np.isfinite(d.xpos[sm.body_ids[k]])):
+            out[i] = np.inf
+            continue
+        r = 0.0 if radii is None else float(radii[i])
+        out[i] = max(float(np.linalg.norm(v[:3])), 0.5 * float(np.linalg.norm(v[3:])) * r)
+    return out
 
 
 def _poses(sm: SceneModel, act: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -54,6 +141,8 @@ def settle(
     check_every: int = 25,
     consecutive: int = 2,
     radii: np.ndarray | None = None,
+    max_speed: float | None = None,
+    speed_radii: np.ndarray | None = None,
 ) -> SettleResult:
     """Step ``sm`` until the objects ``active`` ((K,) bool or indices) are at rest, or ``max_steps``.
 
@@ -63,8 +152,12 @@ def settle(
     With ``radii`` ((K,) m, bounding radius of every object) the angular test also passes when the
     fastest surface point of an object turns slower than ``lin_tol`` (ang · r < lin_tol): small flat
     hulls spin-creep at ~0.1 rad/s on soft contacts, which moves their surface by only ~mm/s.
+    With ``max_speed`` (m/s) every check also reads each active body's speed (:func:`surface_speeds`, with
+    ``speed_radii`` (K,) m, default ``radii``); the first body above it (or a non-finite state) stops the settle,
+    reported in ``SettleResult.blowup``. The guard only reads the state: it never changes a settle that stays
+    below the bound.
     Returns the step count, whether the tolerance was met and the last window's largest speeds.
-    Never raises; the caller decides what an unsettled scene means.
+    Never raises; the caller decides what an unsettled or blown-up scene means.
     """
     import mujoco
 
@@ -78,6 +171,7 @@ def settle(
     lin = ang = np.array([np.inf])
     check_every = max(1, int(check_every))
     rad = None if radii is None else np.asarray(radii, dtype=np.float64)[act]
+    srad = rad if speed_radii is None else np.asarray(speed_radii, dtype=np.float64)[act]
     p0, q0 = _poses(sm, act)
     while steps < max_steps:
         n = min(check_every, max_steps - steps)
@@ -86,6 +180,13 @@ def settle(
         p1, q1 = _poses(sm, act)
         lin, ang = _mean_speeds(p0, q0, p1, q1, n * m.opt.timestep)
         p0, q0 = p1, q1
+        if max_speed is not None:
+            v = surface_speeds(sm, act, srad)
+            bad = np.flatnonzero(~(v <= max_speed))
+            if len(bad):
+                i = int(bad[np.argmax(np.where(np.isfinite(v[bad]), v[bad], np.inf))])
+                return SettleResult(steps, False, float(np.max(lin)), float(np.max(ang)),
+                                    BlowUp(int(act[i]), float(v[i]), float(max_speed), steps))
         if not (np.all(np.isfinite(lin)) and np.all(np.isfinite(ang))):
             break
         ang_ok = ang < ang_tol

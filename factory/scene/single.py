@@ -70,7 +70,8 @@ def single_scene(
     spec = scene_mjspec([a], T[None], table_size=tuple(ws.table_size), table_center=ws.table_center,
                         timestep=settle_params.timestep)
     sm = compile_scene(spec, 1)
-    return finish_scene(sm, [a], np.ones(1, dtype=bool), ws, settle_params, [], what=f"{key} / objects.size")
+    return finish_scene(sm, [a], np.ones(1, dtype=bool), ws, settle_params, [], what=f"{key} / objects.size",
+                        stage="single.settle")
 
 
 def build_single(layout: SingleLayout, assets: Sequence[ObjectAsset], rng: np.random.Generator, ws: Workspace) -> SceneState:

@@ -87,7 +87,12 @@ class SettleSpec:
     """When a scene counts as settled (``layout.settle``): every object's mean linear speed < ``lin_tol`` (m/s)
     and mean angular speed < ``ang_tol`` (rad/s) over a window (see :func:`factory.scene.settle.settle`) after
     at least ``min_steps``; at most ``max_steps`` physics steps of ``timestep`` s per settle phase.
-    Objects interpenetrating deeper than ``penetration_tol`` (m) or leaving the workspace are removed."""
+    Objects interpenetrating deeper than ``penetration_tol`` (m) or leaving the workspace are removed.
+
+    Speed guard: a body faster than ``max_speed`` (m/s; ``None`` = automatic, twice the free-fall speed from the
+    top of the scene to the workspace floor, at least 2 m/s: :func:`factory.scene.settle.speed_bound`) is a
+    simulation blow-up; the scene is re-drawn from a deterministic sub-stream at most ``redraws`` times (an
+    object that blows up in two draws is removed from the scene), each re-draw noted in ``SceneState.removed``."""
 
     lin_tol: float = 5e-3
     ang_tol: float = 0.05
@@ -95,17 +100,27 @@ class SettleSpec:
     max_steps: int = 5000
     timestep: float = 0.002
     penetration_tol: float = 0.005
+    max_speed: float | None = None
+    redraws: int = 2
 
     #: the spec key prefix named in errors
     key: ClassVar[str] = "layout.settle"
 
     def to_dict(self) -> dict[str, Any]:
-        return {"lin_tol": self.lin_tol, "ang_tol": self.ang_tol, "min_steps": self.min_steps,
-                "max_steps": self.max_steps, "timestep": self.timestep, "penetration_tol": self.penetration_tol}
+        d: dict[str, Any] = {"lin_tol": self.lin_tol, "ang_tol": self.ang_tol, "min_steps": self.min_steps,
+                             "max_steps": self.max_steps, "timestep": self.timestep,
+                             "penetration_tol": self.penetration_tol}
+        # the guard's keys appear only when set, so the content hash of every spec written before them is unchanged
+        if self.max_speed is not None:
+            d["max_speed"] = self.max_speed
+        if self.redraws != SettleSpec.redraws:
+            d["redraws"] = self.redraws
+        return d
 
     @classmethod
     def parse(cls, node: Any, ctx: Ctx) -> SettleSpec:
-        m = ctx.mapping(node, {"lin_tol", "ang_tol", "min_steps", "max_steps", "timestep", "penetration_tol"})
+        m = ctx.mapping(node, {"lin_tol", "ang_tol", "min_steps", "max_steps", "timestep", "penetration_tol",
+                               "max_speed", "redraws"})
         d = cls()
         s = cls(
             lin_tol=F.num(m, "lin_tol", ctx, d.lin_tol, lo=0.0, lo_open=True, hi=1.0),
@@ -114,6 +129,8 @@ class SettleSpec:
             max_steps=F.num(m, "max_steps", ctx, d.max_steps, integer=True, lo=1, hi=10_000_000),
             timestep=F.num(m, "timestep", ctx, d.timestep, lo=1e-5, hi=0.05),
             penetration_tol=F.num(m, "penetration_tol", ctx, d.penetration_tol, lo=0.0, hi=0.1),
+            max_speed=F.num(m, "max_speed", ctx, None, lo=0.0, lo_open=True, hi=1000.0),
+            redraws=F.num(m, "redraws", ctx, d.redraws, integer=True, lo=0, hi=100),
         )
         if s.min_steps > s.max_steps:
             raise ctx.child("min_steps").error("must not exceed max_steps", value=s.min_steps,
