@@ -84,6 +84,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
           + (f" (resumed: {res.shards_skipped} shards already committed)" if res.shards_skipped else "")
           + f"; {res.scenes_planned} planned")
     print(f"  failures: {res.failures}" + (f"  by stage: {res.failures_by_stage}" if res.failures else ""))
+    n_redrawn = sum(res.redraws_by_stage.values())
+    if n_redrawn:
+        print(f"  drops re-drawn (simulation above the speed bound): {n_redrawn}  by stage: {res.redraws_by_stage}  "
+              f"by object: {res.redraws_by_object}")
     print(f"  objects: {res.objects} in the library, {res.rejected_objects} rejected"
           + ("  (graspfactory inspect shows why)" if res.rejected_objects else ""))
     print(f"  bytes written: {_mb(res.bytes_written)}; wall {res.wall_s:.1f} s (library {res.library_s:.1f} s)"
@@ -176,7 +180,7 @@ def _inspect_clutter_round(args: argparse.Namespace) -> int:
         print(f"  placed: {', '.join(r['placed'])}")
         for n in r["notes"]:
             print(f"  note: {n}")
-    for src, aid, note in r["library"]["repaired"]:
+    for _src, aid, note in r["library"]["repaired"]:
         print(f"  library repaired {aid}: {note}")
     print(f"  reproduce: {r['command']}")
     return 0

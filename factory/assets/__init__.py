@@ -7,6 +7,7 @@ The spec section ``objects`` is :mod:`factory.assets.spec`.
 >>> objs = lib.sample(rng, 5, spec.objects.size, spec.objects.density, spec.objects.friction)  # doctest: +SKIP
 """
 
+from graspfactory.factory.assets.checks import clean_parts, simulation_problem, sliver_reason
 from graspfactory.factory.assets.decompose import (
     DECOMPOSITIONS,
     HullCache,
@@ -15,7 +16,6 @@ from graspfactory.factory.assets.decompose import (
     default_cache_dir,
     run_coacd,
 )
-from graspfactory.factory.assets.checks import clean_parts, simulation_problem, sliver_reason
 from graspfactory.factory.assets.library import (
     ObjectLibrary,
     build_library,

@@ -378,7 +378,7 @@ def complete_hulls(library: object, decomposition: object, *,
     from graspfactory.factory.assets.mesh import mass_properties
 
     cache = cache_dir if isinstance(cache_dir, HullCache) else HullCache(cache_dir or default_cache_dir())
-    assets = list(getattr(library, "assets"))
+    assets = list(library.assets)  # type: ignore[attr-defined]
     rejected = tuple(tuple(r) for r in (getattr(library, "rejected", ()) or ()))
     repaired = list(getattr(library, "repaired", ()) or ())
     method = str(getattr(decomposition, "method", "coacd"))

@@ -38,6 +38,9 @@ class GenerateResult:
     library_s: float
     timings: dict[str, float] = field(default_factory=dict)
     peak_rss_bytes: int = 0
+    #: drops re-drawn by the scene builder's speed guard (``factory.scene.redraw``), by stage and by object
+    redraws_by_stage: dict[str, int] = field(default_factory=dict)
+    redraws_by_object: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -206,6 +209,8 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
 
     timings: Counter[str] = Counter()
     fails: Counter[str] = Counter()
+    redraw_stage: Counter[str] = Counter()
+    redraw_object: Counter[str] = Counter()
     errors: list[ShardTaskError] = []
     written = scenes = nbytes = peak = 0
     bar = _progress(n_todo, progress, skipped)
@@ -223,6 +228,9 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
             peak = max(peak, int(res.get("peak_rss_bytes", 0)))
             timings.update(res.get("timings", {}))
             fails.update(f["stage"] for f in res.get("failures", []))
+            rd = res.get("redraws") or {}
+            redraw_stage.update(rd.get("by_stage", {}))
+            redraw_object.update(rd.get("by_object", {}))
             if on_shard is not None:
                 on_shard(res)
             bar.update(len(res["planned"]))
@@ -242,7 +250,8 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
         shards_written=written, scenes_written=scenes, failures=sum(fails.values()),
         failures_by_stage=dict(sorted(fails.items())), rejected_objects=len(rejected), objects=len(tuple(lib.assets)),
         bytes_written=nbytes, wall_s=time.perf_counter() - t_start, library_s=library_s,
-        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak)
+        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak,
+        redraws_by_stage=dict(sorted(redraw_stage.items())), redraws_by_object=dict(sorted(redraw_object.items())))
 
 
 def _check_output(spec: Any, out: str, overwrite: bool) -> None:

@@ -106,6 +106,10 @@ def run_shard(writer: Any, spec: Any, library: Any, shard_index: int, *, scene_f
             failures.append(FailureRecord(scene_index=i, stage=f.stage, reason=f"{type(f.error).__name__}: {f.error}"[:500],
                                           seed=int(spec.seed), traceback=short_traceback(f.error)))
     note(scene=None, stage="write")
+    from graspfactory.factory.scene import count_redraws
+
     # the manifest entry records where the shard was made (executor, host, pid; on Ray the node id and cluster)
+    # and the drops the scene builder's speed guard re-drew, by stage and by object
+    redraws = count_redraws(n for r in records for n in r.scene.removed)
     return writer.write_shard(shard_index, records, failures, timings, scene_indices=indices,
-                              extra={"worker": worker_info()})
+                              extra={"worker": worker_info(), "redraws": redraws})

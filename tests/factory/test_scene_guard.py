@@ -143,3 +143,28 @@ def test_guard_keys_parse_and_leave_the_spec_hash_of_older_specs_alone():
     assert (s.max_speed, s.redraws) == (3.5, 0) and s.to_dict()["max_speed"] == 3.5
     with pytest.raises(SpecError, match="max_speed"):
         SettleSpec.parse({"max_speed": -1}, Ctx(file="x.yaml"))
+
+
+def test_generation_reports_redrawn_drops_by_stage_and_by_object(tmp_path):
+    """A shard whose scene carries a re-draw note (as build_scene writes it): the manifest entry counts it by
+    stage and by object, and the note is stored with the scene."""
+    import pathlib
+
+    from graspfactory.factory.pipeline import build_object_library, run_scene, run_shard
+    from graspfactory.factory.spec import load_spec
+    from graspfactory.factory.store import create_dataset, open_dataset
+
+    quick = pathlib.Path(__file__).resolve().parents[2] / "scene_specs" / "quickstart.yaml"
+    spec = load_spec(quick, [f"objects.cache_dir={tmp_path / 'cache'}", "scenes=1", "labels=null", "camera.views=1"])
+    lib = build_object_library(spec)
+    w = create_dataset(str(tmp_path / "g.zarr"), spec=spec, provenance={}, library=lib)
+    note = ("re-drawn [pile.drop] candidate 0 (primitives/x): 9 m/s > bound 6.6 m/s at step 350; "
+            "drawn again from sub-stream 1")
+
+    def redrawn(spec_, lib_, i, h, timings):
+        rec = run_scene(spec_, lib_, i, h, timings)
+        return dataclasses.replace(rec, scene=dataclasses.replace(rec.scene, removed=(note, *rec.scene.removed)))
+
+    entry = run_shard(w, spec, lib, 0, scene_fn=redrawn)
+    assert entry["redraws"] == {"by_stage": {"pile.drop": 1}, "by_object": {"primitives/x": 1}}
+    assert open_dataset(str(tmp_path / "g.zarr")).by_scene_index(0).scene.removed[0] == note
