@@ -161,3 +161,35 @@ def test_the_same_seed_redraws_the_same_replacement_on_one_and_two_workers(spec)
             "object_ids", "T_world_obj")
     assert [{k: r.get(k) for k in keys} for r in two[1]] == [{k: r.get(k) for k in keys} for r in serial[1]]
     assert any(r["substream"] for r in serial[1])
+
+
+def test_inspect_clutter_round_rebuilds_the_round_the_evaluator_builds(tmp_path, capsys):
+    """`graspfactory inspect TEST_DATASET --clutter-round N --seed S --objects K` (the command every skip reason
+    names) rebuilds round N from the dataset's stored spec and library: the same scene as the evaluator's."""
+    import json
+    import pathlib
+
+    from graspfactory.factory.cli import main
+    from graspfactory.factory.pipeline import build_object_library
+    from graspfactory.factory.spec import SceneSpec, load_spec
+    from graspfactory.factory.store import create_dataset, open_dataset
+
+    quick = pathlib.Path(__file__).resolve().parents[2] / "scene_specs" / "quickstart.yaml"
+    spec = load_spec(quick, [f"objects.cache_dir={tmp_path / 'cache'}", "scenes=1", "labels=null", "camera.views=1"])
+    lib = build_object_library(spec)
+    url = str(tmp_path / "t.zarr")
+    create_dataset(url, spec=spec, provenance={}, library=lib)  # its spec and library are what a round needs
+    assert main(["inspect", url, "--clutter-round", "1", "--seed", "2", "--objects", "2", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert (got["round"], got["seed"], got["substream"], got["skipped"]) == (1, 2, 0, "")
+    assert got["command"] == f"graspfactory inspect {url} --clutter-round 1 --seed 2 --objects 2"
+    ds = open_dataset(url)
+    stored = SceneSpec.from_dict(ds.spec_dict)
+    setup = RoundSetup(spec=stored, library=round_library(types.SimpleNamespace(extra={}, dataset=ds,
+                                                                                 scene_spec=stored)),
+                       model=None, gripper=None, physics=None, params=ClutterRemovalParams(objects=2), seed=2)
+    b = build_round(setup, 1)
+    assert got["placed"] == [a.asset_id for a in b.state.assets]
+    np.testing.assert_allclose(got["T_world_obj"], np.round(b.state.T_world_obj, 5))
+    assert main(["inspect", url, "--clutter-round", "1", "--seed", "2", "--objects", "2"]) == 0
+    assert "built from sub-stream 0" in capsys.readouterr().out
