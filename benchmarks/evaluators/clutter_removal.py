@@ -456,7 +456,7 @@ def build_round(setup: RoundSetup, round_index: int, first_substream: int = 0,
 def _skipped_row(b: RoundBuild, objects: int = 0) -> dict[str, Any]:
     return {"round": b.round, "objects": 0, "attempts": 0, "successes": 0, "removed": 0, "gsr": 0.0, "dr": 0.0,
             "end": "skipped", "substream": b.substream, "redraws": len(b.redraws), "redraw_reasons": list(b.redraws),
-            "drops_redrawn": 0, "skipped": b.skipped, "tried_objects": b.objects}
+            "drops_redrawn": 0, "drop_redraw_notes": [], "skipped": b.skipped, "tried_objects": b.objects}
 
 
 def round_task(round_index: int, setup: RoundSetup, timer: dict[str, float] | None = None
@@ -488,9 +488,9 @@ def round_task(round_index: int, setup: RoundSetup, timer: dict[str, float] | No
                        f"{reproduce_command(setup, round_index)}")
                 return [], _skipped_row(RoundBuild(b.round, b.substream, None, None, b.objects, reasons, why))
             continue
+        drops = [str(n) for n in b.state.removed if str(n).startswith(REDRAW_PREFIX)]
         row.update(substream=b.substream, redraws=len(b.redraws), redraw_reasons=list(b.redraws),
-                   drops_redrawn=sum(str(n).startswith(REDRAW_PREFIX) for n in b.state.removed), skipped="",
-                   tried_objects=b.objects)
+                   drops_redrawn=len(drops), drop_redraw_notes=drops, skipped="", tried_objects=b.objects)
         return attempts, row
 
 
