@@ -79,7 +79,8 @@ class SceneState:
     workspace_min, workspace_max : (3,) float64, m, world. The table top is z = 0.
     table_size : (2,) float64, m, x and y extent of the table (centred on the workspace centre).
     removed : tuple[str, ...]
-        Human-readable notes of objects removed while building (left the workspace, interpenetrating).
+        Human-readable notes of objects removed while building (left the workspace, interpenetrating) and of
+        drops re-drawn by the speed guard (notes starting "re-drawn [stage]", ``factory.scene.count_redraws``).
     settle_steps : int, physics steps taken to settle.
     """
 
