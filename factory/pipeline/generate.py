@@ -45,6 +45,9 @@ class GenerateResult:
     def ok(self) -> bool:
         """Every planned scene of this run was written, and the run wrote something or resumed a finished one."""
         return self.failures == 0 and (self.scenes_written > 0 or self.shards_skipped > 0)
+    #: drops re-drawn by the scene builder's speed guard (``factory.scene.redraw``), by stage and by object
+    redraws_by_stage: dict[str, int] = field(default_factory=dict)
+    redraws_by_object: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -213,6 +216,8 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
 
     timings: Counter[str] = Counter()
     fails: Counter[str] = Counter()
+    redraw_stage: Counter[str] = Counter()
+    redraw_object: Counter[str] = Counter()
     errors: list[ShardTaskError] = []
     written = scenes = nbytes = peak = 0
     first = ""
@@ -234,6 +239,9 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
             for f in res.get("failures", [])[:1]:
                 if not first:
                     first = f"scene {f.get('scene_index', '?')} ({f['stage']}): {f.get('reason', '')}"
+            rd = res.get("redraws") or {}
+            redraw_stage.update(rd.get("by_stage", {}))
+            redraw_object.update(rd.get("by_object", {}))
             if on_shard is not None:
                 on_shard(res)
             bar.update(len(res["planned"]))
@@ -253,7 +261,8 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
         shards_written=written, scenes_written=scenes, failures=sum(fails.values()),
         failures_by_stage=dict(sorted(fails.items())), rejected_objects=len(rejected), objects=len(tuple(lib.assets)),
         bytes_written=nbytes, wall_s=time.perf_counter() - t_start, library_s=library_s,
-        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak, first_failure=first)
+        timings={k: float(v) for k, v in sorted(timings.items())}, peak_rss_bytes=peak, first_failure=first,
+        redraws_by_stage=dict(sorted(redraw_stage.items())), redraws_by_object=dict(sorted(redraw_object.items())))
 
 
 def _check_output(spec: Any, out: str, overwrite: bool) -> None:
