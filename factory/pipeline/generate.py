@@ -41,13 +41,14 @@ class GenerateResult:
     #: the first failed scene of this run, "scene I (stage): reason", or "" when none failed
     first_failure: str = ""
 
+    #: drops re-drawn by the scene builder's speed guard (``factory.scene.redraw``), by stage and by object
+    redraws_by_stage: dict[str, int] = field(default_factory=dict)
+    redraws_by_object: dict[str, int] = field(default_factory=dict)
+
     @property
     def ok(self) -> bool:
         """Every planned scene of this run was written, and the run wrote something or resumed a finished one."""
         return self.failures == 0 and (self.scenes_written > 0 or self.shards_skipped > 0)
-    #: drops re-drawn by the scene builder's speed guard (``factory.scene.redraw``), by stage and by object
-    redraws_by_stage: dict[str, int] = field(default_factory=dict)
-    redraws_by_object: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
