@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from graspfactory.factory.core.payloads import DepthViews, LabelSet, SceneRecord, SceneState, TSDFGrid
+from graspfactory.factory.store.fields import check_fields
 from graspfactory.factory.store.library import StoredLibrary, _offsets
 from graspfactory.factory.store.schema import SHARD_ARRAYS, TABLES
 
@@ -101,46 +102,68 @@ def row_slice(offsets: np.ndarray, s: int) -> slice:
     return slice(int(offsets[s]), int(offsets[s + 1]))
 
 
-def scene_requests(small: Mapping[str, np.ndarray], s: int, has_rgb: bool) -> dict[str, slice | int]:
-    """(array path → rows) that scene ``s`` of a shard needs from its large arrays."""
+def scene_requests(small: Mapping[str, np.ndarray], s: int, has_rgb: bool,
+                   fields: Iterable[str] | None = None) -> dict[str, slice | int]:
+    """(array path → rows) that scene ``s`` of a shard needs from its large arrays, for the record ``fields``
+    (``factory.store.fields``; ``None`` = all). The camera poses are always read (V × 128 bytes)."""
+    f = check_fields(fields)
     vs = row_slice(small["views/offsets"], s)
-    os_ = row_slice(small["objects/offsets"], s)
-    req: dict[str, slice | int] = {f"objects/{n}": os_ for n in
-                                   ("asset_index", "scale", "density", "mass", "friction", "inertia", "mesh_hash", "T_world_obj")}
-    req.update({"views/T_world_cam": vs, "views/depth": vs, "views/mask": vs, "tsdf/tsdf": s, "tsdf/weight": s})
-    if has_rgb:
+    req: dict[str, slice | int] = {"views/T_world_cam": vs}
+    if "objects" in f:
+        os_ = row_slice(small["objects/offsets"], s)
+        req.update({f"objects/{n}": os_ for n in
+                    ("asset_index", "scale", "density", "mass", "friction", "inertia", "mesh_hash", "T_world_obj")})
+    if "depth" in f:
+        req["views/depth"] = vs
+    if "mask" in f:
+        req["views/mask"] = vs
+    if "tsdf" in f:
+        req.update({"tsdf/tsdf": s, "tsdf/weight": s})
+    if has_rgb and "rgb" in f:
         req["views/rgb"] = vs
     for name, (cls, _) in TABLES.items():
-        ts = row_slice(small[f"tables/{name}/offsets"], s)
-        req.update({f"tables/{name}/{c.name}": ts for c in cls.columns()})
+        if name in f:
+            ts = row_slice(small[f"tables/{name}/offsets"], s)
+            req.update({f"tables/{name}/{c.name}": ts for c in cls.columns()})
     return req
 
 
 def decode_scene(fetch: Callable[[Mapping[str, slice | int]], Mapping[str, np.ndarray]], small: Mapping[str, np.ndarray],
-                 s: int, library: StoredLibrary, has_rgb: bool) -> SceneRecord:
-    """Scene ``s`` of a shard.
+                 s: int, library: StoredLibrary, has_rgb: bool, fields: Iterable[str] | None = None) -> SceneRecord:
+    """Scene ``s`` of a shard, reading only the arrays of the record ``fields`` (``None`` = all; the parts left
+    out are the placeholders of :func:`graspfactory.factory.store.fields.project_record`).
 
     fetch(requests) : reads {path: rows} of the shard's large arrays (all at once, so a store can overlap them).
     small : fully loaded per-scene and offsets arrays of the shard (``SMALL_ARRAYS``).
     """
-    got = fetch(scene_requests(small, s, has_rgb))
-    ai, scale, density, mass = got["objects/asset_index"], got["objects/scale"], got["objects/density"], got["objects/mass"]
-    friction, inertia, mhash = got["objects/friction"], got["objects/inertia"], got["objects/mesh_hash"]
-    assets = tuple(library.instance(int(ai[k]), float(scale[k]), float(density[k]), float(friction[k]),
-                                    mass=float(mass[k]), inertia=inertia[k], mesh_hash=str(mhash[k]))
-                   for k in range(len(ai)))
-    state = SceneState(assets=assets, T_world_obj=got["objects/T_world_obj"],
+    f = check_fields(fields)
+    got = fetch(scene_requests(small, s, has_rgb, f))
+    V = int(got["views/T_world_cam"].shape[0])
+    if "objects" in f:
+        ai, scale, density, mass = got["objects/asset_index"], got["objects/scale"], got["objects/density"], got["objects/mass"]
+        friction, inertia, mhash = got["objects/friction"], got["objects/inertia"], got["objects/mesh_hash"]
+        assets = tuple(library.instance(int(ai[k]), float(scale[k]), float(density[k]), float(friction[k]),
+                                        mass=float(mass[k]), inertia=inertia[k], mesh_hash=str(mhash[k]))
+                       for k in range(len(ai)))
+        T_world_obj = got["objects/T_world_obj"]
+    else:
+        assets, T_world_obj = (), np.zeros((0, 4, 4), np.float64)
+    state = SceneState(assets=assets, T_world_obj=T_world_obj,
                        workspace_min=small["scene/workspace_min"][s].copy(),
                        workspace_max=small["scene/workspace_max"][s].copy(),
                        table_size=small["scene/table_size"][s].copy(),
                        removed=tuple(json.loads(str(small["scene/removed"][s]))),
                        settle_steps=int(small["scene/settle_steps"][s]))
-    views = DepthViews(K=small["views/K"][s].copy(), T_world_cam=got["views/T_world_cam"], depth=got["views/depth"],
-                       mask=got["views/mask"], rgb=got["views/rgb"] if has_rgb else None)
-    tsdf = TSDFGrid(tsdf=got["tsdf/tsdf"], weight=got["tsdf/weight"], origin=small["tsdf/origin"][s].copy(),
+    rgb = (got["views/rgb"] if "rgb" in f else np.zeros((V, 0, 0, 3), np.uint8)) if has_rgb else None
+    views = DepthViews(K=small["views/K"][s].copy(), T_world_cam=got["views/T_world_cam"],
+                       depth=got["views/depth"] if "depth" in f else np.zeros((V, 0, 0), np.float32),
+                       mask=got["views/mask"] if "mask" in f else np.zeros((V, 0, 0), np.int16), rgb=rgb)
+    empty3 = np.zeros((0, 0, 0), np.float32)
+    tsdf = TSDFGrid(tsdf=got["tsdf/tsdf"] if "tsdf" in f else empty3, weight=got["tsdf/weight"] if "tsdf" in f else empty3,
+                    origin=small["tsdf/origin"][s].copy(),
                     voxel_size=float(small["tsdf/voxel_size"][s]), truncation=float(small["tsdf/truncation"][s]))
-    tables = {name: cls.from_columns({c.name: got[f"tables/{name}/{c.name}"] for c in cls.columns()})
-              for name, (cls, _) in TABLES.items()}
+    tables = {name: cls.from_columns({c.name: got[f"tables/{name}/{c.name}"] for c in cls.columns()}) if name in f
+              else cls.empty() for name, (cls, _) in TABLES.items()}
     labels = LabelSet(grasps=tables["grasps"], suction=tables["suction"], point_labels=tables["point_labels"])
     return SceneRecord(index=int(small["scene/index"][s]), seed=int(small["scene/seed"][s]),
                        spec_hash=str(small["scene/spec_hash"][s]), scene=state, views=views, tsdf=tsdf,

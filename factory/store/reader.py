@@ -5,6 +5,7 @@ Example::
     from graspfactory.factory.store import open_dataset
     ds = open_dataset("data/pile.zarr")          # or "s3://bucket/pile.zarr", "memory://x"
     len(ds); rec = ds[12]                          # SceneRecord; rec.tsdf.tsdf is (40, 40, 40) float32
+    rec = ds.read(12, {"tsdf", "grasps"})          # only those arrays read (factory.store.fields)
     ds.summary()["failures_by_stage"]; ds.library.assets[0].vertices
 """
 
@@ -13,7 +14,7 @@ from __future__ import annotations
 import bisect
 import functools
 from collections import Counter
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from graspfactory.factory.core.payloads import (
 )
 from graspfactory.factory.store import schema as S
 from graspfactory.factory.store.codec import SMALL_ARRAYS, decode_scene
+from graspfactory.factory.store.fields import check_fields
 from graspfactory.factory.store.library import HULLS_DIR, StoredLibrary, read_library
 from graspfactory.factory.store.urls import Location
 from graspfactory.factory.store.writer import StoreError, read_failed_shards, read_root_attrs
@@ -83,8 +85,22 @@ class ShardReader:
             out[path] = np.asarray(value)
         return out
 
-    def record(self, s: int) -> SceneRecord:
-        return decode_scene(self.fetch, self.small, s, self.library, self.has_rgb)
+    def record(self, s: int, fields: Iterable[str] | None = None) -> SceneRecord:
+        """Scene row ``s``, reading only the arrays of the record ``fields`` (``factory.store.fields``; None = all)."""
+        return decode_scene(self.fetch, self.small, s, self.library, self.has_rgb, fields)
+
+    def table_columns(self, table: str, columns: Iterable[str]) -> list[dict[str, np.ndarray]]:
+        """Per scene row, {column: values} of ragged table ``table`` (e.g. ``"grasps"``), one request per column."""
+        if table not in S.TABLES:
+            raise ValueError(f"unknown table {table!r}; known: {', '.join(S.TABLES)}")
+        known = [c.name for c in S.TABLES[table][0].columns()]
+        cols = list(columns)
+        bad = sorted(set(cols) - set(known))
+        if bad:
+            raise ValueError(f"table {table!r} has no column(s) {bad}; its columns: {', '.join(known)}")
+        off = self.small[f"tables/{table}/offsets"]
+        got = self.fetch({f"tables/{table}/{c}": slice(0, int(off[-1])) for c in cols})
+        return [{c: got[f"tables/{table}/{c}"][off[s]:off[s + 1]] for c in cols} for s in range(len(self))]
 
     def label_sets(self) -> list[LabelSet]:
         """The labels of every scene of the shard, reading only the label tables (one request per column)."""
@@ -181,6 +197,22 @@ class Dataset:
         k, s = self.locate(int(i))
         return self.shard(k).record(s)
 
+    def read(self, i: int, fields: Iterable[str] | None = None) -> SceneRecord:
+        """The i-th stored scene with only the record ``fields`` read (``factory.store.fields``: e.g.
+        ``{"tsdf", "grasps"}``; ``None`` = all, the same as ``ds[i]``). Parts left out are empty placeholders."""
+        k, s = self.locate(int(i))
+        return self.shard(k).record(s, fields)
+
+    def projected(self, fields: Iterable[str] | None) -> ProjectedDataset:
+        """This dataset seen through a projection: ``len()`` and ``[i]`` → ``self.read(i, fields)``."""
+        return ProjectedDataset(self, check_fields(fields))
+
+    def table_columns(self, table: str, columns: Iterable[str]) -> list[dict[str, np.ndarray]]:
+        """{column: values} of table ``table`` for every stored scene, in ``ds[i]`` order, reading just those
+        columns (e.g. the grasp labels and positions a (scene, grasp) sampler indexes)."""
+        cols = list(columns)
+        return [row for k in range(len(self.entries)) for row in self.shard(k).table_columns(table, cols)]
+
     def __iter__(self) -> Iterator[SceneRecord]:
         for i in range(len(self)):
             yield self[i]
@@ -241,6 +273,21 @@ class Dataset:
             "peak_rss_bytes_max": max((int(e.get("peak_rss_bytes", 0)) for e in self.entries), default=0),
             "provenance": self.provenance,
         }
+
+
+class ProjectedDataset:
+    """A :class:`Dataset` read through a projection: ``[i]`` → ``dataset.read(i, fields)``."""
+
+    def __init__(self, dataset: Dataset, fields: frozenset[str]) -> None:
+        self.dataset = dataset
+        self.fields = fields
+        self.spec_hash = dataset.spec_hash
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, i: int) -> SceneRecord:
+        return self.dataset.read(i, self.fields)
 
 
 def open_dataset(url: str) -> Dataset:
