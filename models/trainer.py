@@ -10,11 +10,17 @@ Run directory layout::
 
 Determinism: every random consumer of a run draws from its own named stream of the run seed
 (:func:`graspfactory.factory.core.rng.stream_rng`): the batch order of epoch e is a permutation drawn
-from stream ``"batch_order"`` at (e,); sample i of epoch e is made with
+from stream ``"batch_order"`` at (e,) (:class:`~graspfactory.models.data.BatchPlan`); item i of epoch e
+(a scene, or a (scene, grasp) pair for a model whose sampler is ``"pairs"``) is made with
 ``models.data.sample_rng(seed, e, i)`` (stream ``"train"``, or ``"eval"`` without augmentation); the
 initial weights come from stream ``"init"``; torch's generator is reseeded from stream ``"dropout"`` at
 (step,) before every step. No two consumers share a stream, and a run resumed from a checkpoint
 continues exactly as an uninterrupted run would (on the same device and thread count).
+
+Data. Each step's batch depends on its step alone, so it is made ahead, in ``LoaderConfig.workers``
+processes (``torch.utils.data.DataLoader``, ``prefetch`` batches each; default one worker on a 2-core
+machine, whose trainer keeps its intra-op threads), from records projected to the fields the model declares
+and cached by bytes (``models.data``): the weights after N steps are the same for any worker count.
 
 Optimisers and LR schedules are registries (:data:`OPTIMIZERS`, :data:`SCHEDULES`): adding one is one
 registration, and :class:`TrainConfig` accepts exactly the registered names.
@@ -42,9 +48,18 @@ import torch
 
 from graspfactory.factory.core.provenance import git_revision, package_versions
 from graspfactory.factory.core.registry import Registry
-from graspfactory.factory.core.rng import stream_rng, stream_seed
+from graspfactory.factory.core.rng import stream_seed
 from graspfactory.models.config import ModelConfig, config_json, resolve_config
-from graspfactory.models.data import SceneDataset, collate, to_device
+from graspfactory.models.data import (
+    STATS_KEY,
+    BatchPlan,
+    LoaderConfig,
+    SceneDataset,
+    StepBatches,
+    collate,
+    iterate_batches,
+    to_device,
+)
 from graspfactory.models.registry import build_model
 
 log = logging.getLogger(__name__)
@@ -237,8 +252,14 @@ def check_architecture(model: Any, ck: dict[str, Any], where: str = "checkpoint"
         raise CheckpointError(f"{where} holds a {ck['model_name']!r} model, not {model.name!r}; "
                               "load it with its own architecture or train into another directory")
     want = json.loads(config_json(model.config))
-    if ck["model_config"] != want:
-        diff = sorted(k for k in set(want) | set(ck["model_config"]) if want.get(k) != ck["model_config"].get(k))
+    # a key added to the config since the checkpoint was written holds its default there
+    try:
+        defaults = json.loads(config_json(type(model.config)()))
+    except Exception:  # noqa: BLE001 - a config class without defaults: nothing to fill in
+        defaults = {}
+    have = {**{k: v for k, v in defaults.items() if k not in ck["model_config"]}, **ck["model_config"]}
+    if have != want:
+        diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
         raise CheckpointError(f"{where} holds a {model.name!r} model with another config (differs in {diff}); "
                               "use the same config or another run directory")
 
@@ -290,7 +311,7 @@ class Trainer:
     """
 
     def __init__(self, model: Any, dataset: SceneDataset, config: TrainConfig, run_dir: str | Path, *,
-                 resume: bool = True, data_source: str = "") -> None:
+                 resume: bool = True, data_source: str = "", loader: LoaderConfig | None = None) -> None:
         if not getattr(model, "trainable", True) or not any(True for _ in model.parameters()):
             raise ValueError(f"model {model.name!r} has no learned parameters (an analytic baseline): nothing to "
                              f"train; use it directly with `graspfactory predict` / the benchmark runner")
@@ -299,6 +320,7 @@ class Trainer:
         self.config = config
         self.run_dir = Path(run_dir)
         self.data_source = data_source
+        self.loader = LoaderConfig() if loader is None else loader
         self.device = resolve_device(config.device)
         self.model.to(self.device)
         self.stages = parse_stages(config.stages, config.steps)
@@ -346,30 +368,37 @@ class Trainer:
         info = {"model_name": self.model.name, "model_config": self.model.config.to_dict(),
                 "train_config": self.config.to_dict(), "data_source": self.data_source,
                 "dataset_hash": self.data_hash, "dataset_spec_hash": getattr(self.dataset, "spec_hash", ""),
-                "num_scenes": len(self.dataset), "versions": versions(), "device": str(self.device)}
+                "num_scenes": int(getattr(self.dataset, "num_scenes", len(self.dataset))),
+                "sampler": getattr(self.dataset, "sampler", "scenes"), "items_per_epoch": len(self.dataset),
+                "record_fields": sorted(getattr(self.dataset, "fields", ())),
+                "loader": {"workers": self.loader.resolved_workers(), "prefetch": self.loader.prefetch,
+                           "cache_bytes": int(getattr(getattr(self.dataset, "cache", None), "max_bytes", 0))},
+                "versions": versions(), "device": str(self.device)}
         tmp = self.run_dir / f".run.json.tmp-{os.getpid()}"
         tmp.write_text(json.dumps(info, indent=2, sort_keys=True, default=str))
         os.replace(tmp, self.run_dir / "run.json")
 
     # ------------------------------------------------------------------ batches
+    @property
+    def plan(self) -> BatchPlan:
+        """Items of each step's batch (``models.data.BatchPlan``: a seeded permutation per epoch)."""
+        return BatchPlan(len(self.dataset), self.config.batch_size, self.config.seed)
+
     def batch_indices(self, step: int) -> tuple[int, np.ndarray]:
-        """(epoch, dataset positions) of the batch of ``step``; epochs are seeded permutations."""
-        n, B = len(self.dataset), self.config.batch_size
-        per_epoch = max(n // B, 1) if n >= B else 1
-        epoch, k = divmod(step, per_epoch)
-        perm = stream_rng(self.config.seed, "batch_order", epoch).permutation(n)
-        if n >= B:
-            return epoch, perm[k * B:(k + 1) * B]
-        return epoch, np.resize(perm, B)  # fewer scenes than a batch: repeat them
+        """(epoch, dataset items) of the batch of ``step``; epochs are seeded permutations."""
+        return self.plan(step)
 
     def make_batch(self, step: int) -> dict[str, Any]:
+        """The batch of ``step``, made in this process, on the trainer's device."""
         epoch, idx = self.batch_indices(step)
         return to_device(collate([self.dataset.sample(int(i), epoch) for i in idx]), self.device)
 
     # ------------------------------------------------------------------ loop
-    def fit(self, steps: int | None = None, *, progress: bool = True) -> TrainResult:
+    def fit(self, steps: int | None = None, *, progress: bool = True, leave: bool = True) -> TrainResult:
         """Train until ``steps`` total steps (default ``config.steps``); checkpoints every
-        ``checkpoint_every`` steps and at the end."""
+        ``checkpoint_every`` steps and at the end. Batches come from :func:`models.data.iterate_batches`
+        (``self.loader``: worker processes with prefetch); the bar shows step, loss, steps/s, the share of the step
+        spent waiting for data and the ETA (``leave=False``: it disappears when done, for nested bars)."""
         from tqdm.auto import tqdm
 
         total = self.config.steps if steps is None else int(steps)
@@ -382,49 +411,65 @@ class Trainer:
         ckpt: Path | None = None
         self.model.train()
         writer = None
+        batches = iterate_batches(StepBatches(self.dataset, self.plan), range(start, total), self.loader)
+        ema_step = ema_data = None
+        fmt = "{desc}: {percentage:3.0f}%|{bar}| step {n_fmt}/{total_fmt} [{elapsed}<{remaining}{postfix}]"
         with open(metrics_path, "w", newline="") as fh, \
                 tqdm(total=total, initial=start, disable=not progress, desc=f"train {self.model.name}",
-                     unit="step", dynamic_ncols=True) as bar:
-            while self.step < total:
-                stage = stage_at(self.stages, self.step)
-                if stage is not None and getattr(self.model, "stage", None) != stage:
-                    self.model.set_stage(stage)
-                    self.model.train()
-                lr = lr_at(self.config, self.step)
-                for g in self.optimizer.param_groups:
-                    g["lr"] = lr
-                torch.manual_seed(stream_seed(self.config.seed, "dropout", self.step))
-                t0 = time.perf_counter()
-                batch = self.make_batch(self.step)
-                t1 = time.perf_counter()
-                outputs = self.model(batch)
-                loss, metrics = self.model.loss(outputs, batch)
-                if not torch.isfinite(loss):
-                    raise FloatingPointError(f"non-finite loss {float(loss)} at step {self.step}; "
-                                             "lower the learning rate (--set lr=...) or enable grad_clip")
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                gnorm = float("nan")
-                params = [p for p in self.model.parameters() if p.grad is not None]
-                if self.config.grad_clip > 0 and params:
-                    gnorm = float(torch.nn.utils.clip_grad_norm_(params, self.config.grad_clip))
-                self.optimizer.step()
-                self.step += 1
-                t2 = time.perf_counter()
-                last_metrics = {k: float(v) for k, v in metrics.items()}
-                if self.step % max(self.config.log_every, 1) == 0 or self.step == total:
-                    row = {"step": self.step, "lr": lr, "grad_norm": gnorm, "stage": stage or "",
-                           "data_s": t1 - t0, "step_s": t2 - t1, **last_metrics}
-                    if writer is None:
-                        writer = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
-                        writer.writeheader()
-                    writer.writerow(row)
-                    fh.flush()
-                bar.update(1)
-                bar.set_postfix(loss=f"{last_metrics.get('loss', float(loss.detach())):.4g}", refresh=False)
-                if self.config.checkpoint_every > 0 and self.step % self.config.checkpoint_every == 0 \
-                        and self.step < total:
-                    ckpt = self.save()
+                     unit="step", dynamic_ncols=True, bar_format=fmt, leave=leave) as bar:
+            try:
+                while self.step < total:
+                    stage = stage_at(self.stages, self.step)
+                    if stage is not None and getattr(self.model, "stage", None) != stage:
+                        self.model.set_stage(stage)
+                        self.model.train()
+                    lr = lr_at(self.config, self.step)
+                    for g in self.optimizer.param_groups:
+                        g["lr"] = lr
+                    t0 = time.perf_counter()
+                    batch = next(batches)  # made before the reseed: data never touches torch's generator
+                    info = batch.pop(STATS_KEY, {})
+                    batch = to_device(batch, self.device)
+                    t1 = time.perf_counter()
+                    torch.manual_seed(stream_seed(self.config.seed, "dropout", self.step))
+                    outputs = self.model(batch)
+                    loss, metrics = self.model.loss(outputs, batch)
+                    if not torch.isfinite(loss):
+                        raise FloatingPointError(f"non-finite loss {float(loss)} at step {self.step}; "
+                                                 "lower the learning rate (--set lr=...) or enable grad_clip")
+                    self.optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    gnorm = float("nan")
+                    params = [p for p in self.model.parameters() if p.grad is not None]
+                    if self.config.grad_clip > 0 and params:
+                        gnorm = float(torch.nn.utils.clip_grad_norm_(params, self.config.grad_clip))
+                    self.optimizer.step()
+                    self.step += 1
+                    t2 = time.perf_counter()
+                    last_metrics = {k: float(v) for k, v in metrics.items()}
+                    if self.step % max(self.config.log_every, 1) == 0 or self.step == total:
+                        row = {"step": self.step, "lr": lr, "grad_norm": gnorm, "stage": stage or "",
+                               "data_s": t1 - t0, "step_s": t2 - t1, "read_s": info.get("read_s", float("nan")),
+                               "make_s": info.get("make_s", float("nan")), "cache_bytes": info.get("bytes", 0),
+                               "cache_hits": info.get("hits", 0), "cache_misses": info.get("misses", 0),
+                               **last_metrics}
+                        if writer is None:
+                            writer = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
+                            writer.writeheader()
+                        writer.writerow(row)
+                        fh.flush()
+                    a = 0.1 if ema_step is not None else 1.0
+                    ema_step = (1 - a) * (ema_step or 0.0) + a * (t2 - t0)
+                    ema_data = (1 - a) * (ema_data or 0.0) + a * (t1 - t0)
+                    bar.set_postfix_str(f", loss {last_metrics.get('loss', float(loss.detach())):.4g}, "
+                                        f"{1.0 / max(ema_step, 1e-9):.3g} steps/s, "
+                                        f"data {100.0 * ema_data / max(ema_step, 1e-9):.0f}%", refresh=False)
+                    bar.update(1)
+                    if self.config.checkpoint_every > 0 and self.step % self.config.checkpoint_every == 0 \
+                            and self.step < total:
+                        ckpt = self.save()
+            finally:
+                batches.close()  # stops the loader's workers
         if self.step > start or not (self.run_dir / "checkpoints" / "last.pt").exists():
             ckpt = self.save()
         if writer is None:
@@ -456,9 +501,14 @@ def _to_cpu(obj: Any) -> Any:
 
 def train(model_name: str, data: Any, run_dir: str | Path, *, config: str | dict = "lite",
           overrides: dict[str, Any] | None = None, steps: int | None = None, progress: bool = True,
-          resume: bool = True, indices: Any = None) -> TrainResult:
+          resume: bool = True, indices: Any = None, workers: int = -1, cache: str | int | None = "auto",
+          prefetch: int = 2, leave: bool = True) -> TrainResult:
     """Build ``model_name`` (preset or dict ``config``; ``overrides`` split between model and train
-    configs by key; ``model.k`` / ``train.k`` disambiguate) and train it on ``data``."""
+    configs by key; ``model.k`` / ``train.k`` disambiguate) and train it on ``data``.
+
+    ``workers`` data-loading processes (-1 = ``models.data.default_workers()``, 0 = in this process) with
+    ``prefetch`` batches each; ``cache`` the byte budget of the projected-record cache (``models.data.cache_budget``:
+    ``"auto"``, ``"off"``, ``"2G"``). Neither changes the trained weights."""
     model_over, train_over = split_overrides(model_name, config, overrides or {})
     preset = config if isinstance(config, str) else str(dict(config).get("preset", "lite"))
     mcfg: Any = config if not model_over else ({"preset": config, **model_over} if isinstance(config, str)
@@ -468,11 +518,11 @@ def train(model_name: str, data: Any, run_dir: str | Path, *, config: str | dict
         tcfg = tcfg.replace(steps=int(steps))
     torch.manual_seed(stream_seed(tcfg.seed, "init"))  # initial weights follow the run seed
     model = build_model(model_name, mcfg)
-    ds = SceneDataset(data, model, train=True, seed=tcfg.seed, indices=indices)
+    ds = SceneDataset(data, model, train=True, seed=tcfg.seed, indices=indices, cache=cache)
     model = _fit_inputs_to_data(model_name, model, mcfg, model_over, ds, tcfg.seed)
     ds.model = model
-    return Trainer(model, ds, tcfg, run_dir, resume=resume,
-                   data_source=str(data) if isinstance(data, (str, Path)) else "").fit(progress=progress)
+    return Trainer(model, ds, tcfg, run_dir, resume=resume, loader=LoaderConfig(workers=int(workers), prefetch=prefetch),
+                   data_source=str(data) if isinstance(data, (str, Path)) else "").fit(progress=progress, leave=leave)
 
 
 def _fit_inputs_to_data(model_name: str, model: Any, mcfg: Any, model_over: dict[str, Any], ds: SceneDataset,

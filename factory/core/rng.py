@@ -9,7 +9,8 @@ Every consumer draws from its own named stream (:data:`STREAMS`):
 * :func:`stream_rng(seed, stream, *keys) <stream_rng>` — a consumer of a training or evaluation run
   seeded by the run seed: ``"batch_order"`` (key: epoch), ``"train"`` (augmentation of one sample:
   epoch, sample), ``"eval"`` (evaluation-time sampling: epoch, sample), ``"init"`` (initial weights),
-  ``"dropout"`` (torch's generator before a step: step). Its spawn key is ``(RUN_KEY, stream index,
+  ``"dropout"`` (torch's generator before a step: step), ``"pairs"`` (the negatives a class-balanced
+  (scene, grasp) sampler keeps: no key). Its spawn key is ``(RUN_KEY, stream index,
   number of keys, *keys)``: at least three words (never a scene's two-word key) and self-delimiting,
   so two different ``(stream, keys)`` never share a sequence.
 """
@@ -21,7 +22,7 @@ import numpy as np
 #: Stream tags keep independent consumers (scene building, rendering noise, labelling) from
 #: sharing random draws: changing how many numbers one stage draws never shifts another stage.
 #: New streams are appended (the index of a stream is part of its seed: never reorder).
-STREAMS = ("scene", "render", "label", "split", "train", "eval", "batch_order", "init", "dropout", "fuse")
+STREAMS = ("scene", "render", "label", "split", "train", "eval", "batch_order", "init", "dropout", "fuse", "pairs")
 
 
 def _stream_index(stream: str) -> int:

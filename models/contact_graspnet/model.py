@@ -124,6 +124,10 @@ class ContactModelBase(FastInference, nn.Module):
         raise TypeError(f"{type(self).__name__} must implement backbone_features (it is an abstract base)")
 
     # ------------------------------------------------------------------ protocol
+    def record_fields(self) -> frozenset[str]:
+        """What :meth:`make_sample` reads: the fused cloud and the grasp table (contacts)."""
+        return frozenset({"cloud", "grasps"})
+
     def make_sample(self, record: SceneRecord, rng: np.random.Generator, train: bool) -> dict[str, np.ndarray]:
         """``points (N, 3)`` float32 m world, per-point ``contact (N,)``, ``dir_b``, ``dir_a (N, 3)``, ``width (N,)``."""
         c = self.config

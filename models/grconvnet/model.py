@@ -129,6 +129,10 @@ class PlanarGraspModel(FastInference, nn.Module):
         return self.net_forward(batch["image"])
 
     # ------------------------------------------------------------------ samples
+    def record_fields(self) -> frozenset[str]:
+        """What :meth:`make_sample` reads: the views' depth (+ colour for an RGB input) and the grasp table."""
+        return frozenset({"depth", "grasps"} | ({"rgb"} if self.config.input in ("rgb", "rgbd") else set()))
+
     def make_sample(self, record: SceneRecord, rng: np.random.Generator, train: bool) -> dict[str, np.ndarray]:
         """image (C, S, S) float32, target maps quality/cos/sin/width (S, S) float32, affine (2, 3) float32
         (source pixels → input pixels) and view () int64."""

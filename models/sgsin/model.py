@@ -171,6 +171,10 @@ class SGSIN(FastInference, nn.Module):
         self.register_buffer("calibrated", torch.zeros((), dtype=torch.bool))
 
     # ----------------------------------------------------------------------------- samples
+    def record_fields(self) -> frozenset[str]:
+        """What :meth:`make_sample` reads: the fused cloud, grasps, suction labels and per-point graspness."""
+        return frozenset({"cloud", "grasps", "suction", "point_labels"})
+
     def make_sample(self, record: SceneRecord, rng: np.random.Generator, train: bool) -> dict[str, np.ndarray]:
         """points (N, 3) float32 world; per point objectness (N,) int64, graspness (N,), suction (N, 3);
         per seed seed_idx (M,) int64, view_idx (M,) int64, view_target (M, V), score_target (M, A, D),

@@ -53,7 +53,10 @@ class VGNConfig(ModelConfig):
     head_kernel: int = 1  #: paper: 1×1×1 heads (the public code uses 5)
     upsample: str = "trilinear"  #: "trilinear" (paper) or "nearest" (public code)
     # --- samples
-    max_grasps: int = 120  #: labelled grasps supervised per scene and sample (padded)
+    #: "pairs": a sample is one labelled grasp with its scene's TSDF, class-balanced over the dataset (the paper);
+    #: "scenes": a sample is a scene's TSDF with up to ``max_grasps`` of its grasps (one forward pass, many labels)
+    sampler: str = "pairs"
+    max_grasps: int = 120  #: labelled grasps supervised per scene and sample (padded; sampler "scenes")
     balance: bool = True  #: draw at most as many negatives as positives (VGN balances its data)
     augment_rotate: bool = True  #: random k·90° turns about gravity (train)
     augment_shift: int = 3  #: random vertical offsets in [−n, n] voxels (train)
@@ -73,7 +76,7 @@ class VGNConfig(ModelConfig):
 PRESETS = {
     "full": VGNConfig(),
     "lite": VGNConfig(encoder_channels=(8, 16, 32), decoder_channels=(32, 16, 8), max_grasps=48,
-                      quality_threshold=0.5),
+                      quality_threshold=0.5, sampler="scenes"),
     "repo": VGNConfig(decoder_kernels=(3, 3, 5), head_kernel=5, upsample="nearest"),
 }
 
@@ -283,6 +286,50 @@ class VGN(FastInference, nn.Module):
             valid[:n] = 1.0
         return {"tsdf": x[None].astype(np.float32), "index": out_idx, "quat": out_q, "width": out_w,
                 "label": out_l, "valid": valid}
+
+    def record_fields(self) -> frozenset[str]:
+        """What :meth:`make_sample` / :meth:`make_pair_sample` read: the TSDF and the grasp table."""
+        return frozenset({"tsdf", "grasps"})
+
+    @property
+    def sampler(self) -> str:
+        """``models.data`` sampler: ``"pairs"`` ((scene, grasp) items, :meth:`make_pair_sample`) or ``"scenes"``."""
+        return self.config.sampler
+
+    def make_pair_sample(self, record: SceneRecord, row: int, rng: np.random.Generator,
+                         train: bool) -> dict[str, np.ndarray]:
+        """The paper's sample: the TSDF and grasp ``row`` of ``record`` — tsdf (1, R, R, R) float32, index (1, 3)
+        int64 voxel, quat (1, 4) float32 world xyzw, width (1,) float32 voxels, label (1,), valid (1,) float32
+        (0 when the grasp centre lies outside the grid). Augmentation as :meth:`make_sample` (k·90° about the
+        grid's vertical axis, a vertical shift), the shift limited so that the grasp stays inside the grid."""
+        c = self.config
+        grid = record.tsdf
+        R, vs = grid.resolution, float(grid.voxel_size)
+        x = encode_tsdf(grid)
+        g = record.labels.grasps
+        pos = np.asarray(g.position[row:row + 1], np.float64)
+        rot = quat_to_matrix(g.quat_xyzw[row:row + 1])
+        if train and c.augment_rotate:
+            k = int(rng.integers(4))
+            if k:
+                x = rot90_grid(x, k)
+                centre = np.asarray(grid.origin) + R * vs / 2.0
+                Rz = rotz(k * np.pi / 2)
+                pos = (pos - centre) @ Rz.T + centre
+                rot = Rz @ rot
+        if train and c.augment_shift > 0:
+            kz = int(np.floor((pos[0, 2] - grid.origin[2]) / vs))
+            lo, hi = max(-c.augment_shift, -kz), min(c.augment_shift, R - 1 - kz)
+            dz = int(rng.integers(lo, hi + 1)) if lo <= hi else 0
+            if dz:
+                x = shift_grid_z(x, dz, 0.0)
+                pos = pos + np.array([0.0, 0.0, dz * vs])
+        ijk = np.floor((pos - np.asarray(grid.origin)) / vs).astype(np.int64)
+        inside = bool(np.all((ijk >= 0) & (ijk < R)))
+        return {"tsdf": x[None].astype(np.float32), "index": np.clip(ijk, 0, R - 1),
+                "quat": matrix_to_quat(rot).astype(np.float32).reshape(1, 4),
+                "width": np.array([float(g.width[row]) / vs], np.float32),
+                "label": np.array([float(g.success[row])], np.float32), "valid": np.array([float(inside)], np.float32)}
 
     # ------------------------------------------------------------------ loss
     @staticmethod
