@@ -78,6 +78,8 @@ class TrainJob:
     device: str
     threads: int
     run_dir: str
+    #: show the trainer's step bar (step, loss, steps/s, data share, ETA); set when training runs in the driver
+    progress: bool = False
 
     @property
     def checkpoint(self) -> str:
@@ -137,7 +139,7 @@ def run_training(job: TrainJob) -> dict[str, Any]:
     over.setdefault("train.device", job.device)
     t0 = time.perf_counter()
     res = train(job.model, job.data_url, job.run_dir, config=job.config, overrides=over, steps=job.steps,
-                progress=False)
+                progress=job.progress, leave=False)
     d = {"key": job.key, "model": job.model, "config": job.config, "seed": job.seed, "steps": int(res.step),
          "data_hash": job.data_hash, "checkpoint": job.checkpoint, "checkpoint_sha256": file_sha256(job.checkpoint),
          "last_metrics": res.last_metrics, "train_s": time.perf_counter() - t0}
@@ -459,6 +461,8 @@ def _run_pending(matrix: Matrix, out: str, cache: str, pending: list[CellPlan], 
         jobs[(d, mlabel, seed)] = train_job(matrix.model(mlabel), seed, matrix.dataset(d).train, cache,
                                             matrix.device, matrix.threads)
     todo = {j.key: j for j in jobs.values() if training_done(j) is None}
+    if progress and isinstance(ex, SerialExecutor):  # trained here: the trainer's step bar shows under this one
+        todo = {k: dataclasses.replace(j, progress=True) for k, j in todo.items()}
     if todo:
         bar = tqdm(total=len(todo), desc=f"train {matrix.name}", unit="model", disable=not progress,
                    dynamic_ncols=True)

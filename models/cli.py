@@ -38,7 +38,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a model or train config key (model.KEY / train.KEY when ambiguous); repeatable")
     p.add_argument("--scenes", default=None, help="scene indices to train on, e.g. 0-99 or 0,3,5 (default: all)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--workers", type=int, default=-1, metavar="N",
+                   help="data-loading worker processes (default -1: one on a 2-core machine, else half the cores up "
+                        "to 4; 0: load in the trainer's process); the weights do not depend on it")
+    p.add_argument("--cache", default="auto", metavar="SIZE",
+                   help="memory for decoded scenes (only the fields the model reads), e.g. 2G, 500M, off "
+                        "(default auto: a quarter of the available memory, split between the workers)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (the bar shows step, loss, steps/s, the share of time spent waiting for "
+                        "data and the ETA)")
     p.add_argument("--fresh", action="store_true", help="refuse to resume: fail if --out already has a checkpoint")
     p.set_defaults(func=cmd_train)
 
@@ -115,8 +123,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.fresh and (out / "checkpoints" / "last.pt").exists():
             raise ValueError(f"{out} already holds a checkpoint (drop --fresh to resume it)")
         data = args.data[0] if len(args.data) == 1 else list(args.data)
+        from graspfactory.models.data import cache_budget
+
+        cache = cache_budget(args.cache)  # a bad size fails here, before any model is built
+        if args.workers < -1:
+            raise ValueError(f"--workers {args.workers}: expected -1 (auto), 0 or a positive number")
         res = train(args.model, data, out, config=args.config, overrides=parse_overrides(args.overrides),
-                    steps=args.steps, progress=not args.no_progress, indices=parse_indices(args.scenes))
+                    steps=args.steps, progress=not args.no_progress, indices=parse_indices(args.scenes),
+                    workers=args.workers, cache=cache)
     except (CheckpointError, *USER_ERRORS) as e:
         return _fail("train", e)
     loss = res.last_metrics.get("loss")

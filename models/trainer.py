@@ -461,7 +461,7 @@ class Trainer:
                     a = 0.1 if ema_step is not None else 1.0
                     ema_step = (1 - a) * (ema_step or 0.0) + a * (t2 - t0)
                     ema_data = (1 - a) * (ema_data or 0.0) + a * (t1 - t0)
-                    bar.set_postfix_str(f", loss {last_metrics.get('loss', float(loss.detach())):.4g}, "
+                    bar.set_postfix_str(f"loss {last_metrics.get('loss', float(loss.detach())):.4g}, "
                                         f"{1.0 / max(ema_step, 1e-9):.3g} steps/s, "
                                         f"data {100.0 * ema_data / max(ema_step, 1e-9):.0f}%", refresh=False)
                     bar.update(1)

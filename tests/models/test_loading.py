@@ -9,7 +9,7 @@ import torch
 
 from graspfactory.factory.core.rng import stream_rng
 from graspfactory.factory.store.fields import ALL_FIELDS, project_record, record_nbytes
-from graspfactory.factory.testing.scenes import BoxSpec, grasp_table, synthetic_records, synthetic_scene
+from graspfactory.factory.testing.scenes import BoxSpec, grasp_table, synthetic_scene
 from graspfactory.models.data import (
     STATS_KEY,
     BatchPlan,
