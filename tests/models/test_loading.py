@@ -253,3 +253,23 @@ def test_trainer_over_a_store_reads_each_scene_once(tiny_store, tmp_path):
     m = read_metrics(res.run_dir)
     assert m["cache_misses"].iloc[-1] == 4 and m["cache_hits"].iloc[-1] == 4  # 4 scenes read once, then cached
     assert m["read_s"].iloc[2:].sum() == 0.0 and (m["data_s"] >= 0).all()
+
+
+# ---------------------------------------------------------------------------------------------- progress
+
+
+def test_train_and_bench_show_a_step_bar(tiny_store, tmp_path, capsys):
+    """The trainer's bar names the step, the loss, steps/s, the data share and the ETA; the benchmark runner's
+    training shows the same bar when it trains in the driver."""
+    from graspfactory.benchmarks.runner import TrainJob, run_training
+    from graspfactory.models.trainer import train
+
+    train("vgn", tiny_store, tmp_path / "p", steps=2, overrides={"batch_size": "2"}, workers=0)
+    err = capsys.readouterr().err
+    assert "train vgn" in err and "step 2/2" in err and "steps/s" in err and "loss " in err and "data " in err
+    job = TrainJob(key="k" * 64, model="vgn", config="lite", overrides=(("batch_size", 2),), steps=2, seed=0,
+                   data_url=tiny_store, data_hash="h", device="cpu", threads=1, run_dir=str(tmp_path / "b"),
+                   progress=True)
+    run_training(job)
+    err = capsys.readouterr().err
+    assert "step 2/2" in err and "steps/s" in err
