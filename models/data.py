@@ -313,6 +313,7 @@ class SceneDataset(torch.utils.data.Dataset):
         self.cache = RecordCache(cache_budget(cache))
         self.read_s = self.make_s = 0.0  #: seconds spent reading records / making samples in this process
         self.worker_cache_bytes = self.cache.max_bytes  #: a loader worker's share (set by iterate_batches)
+        self.worker_nice = 0  #: niceness a loader worker adds (set by iterate_batches)
         self.model = model
 
     # ------------------------------------------------------------------ the model decides what is read
@@ -446,10 +447,14 @@ class StepBatches(torch.utils.data.Dataset):
 @dataclass(frozen=True)
 class LoaderConfig:
     """How batches are made: ``workers`` processes (0 = in the trainer's process; -1 = :func:`default_workers`),
-    each holding ``prefetch`` batches ahead. The cache budget is split evenly between the workers."""
+    each holding ``prefetch`` batches ahead, one torch thread each and ``nice`` added to their niceness, so that
+    on a small machine the trainer's intra-op threads win the cores and the workers fill the idle time (a worker
+    the trainer waits for runs at full speed: nothing else is runnable then). The cache budget is split evenly
+    between the workers."""
 
     workers: int = -1
     prefetch: int = 2
+    nice: int = 5
 
     def resolved_workers(self) -> int:
         return default_workers() if self.workers < 0 else int(self.workers)
@@ -469,6 +474,12 @@ def _worker_init(worker_id: int) -> None:
     ds = info.dataset.dataset
     ds.cache.resize(ds.worker_cache_bytes)  # the budget is for all workers together
     ds.read_s = ds.make_s = 0.0
+    torch.set_num_threads(1)
+    if ds.worker_nice > 0 and hasattr(os, "nice"):
+        try:
+            os.nice(ds.worker_nice)
+        except OSError:  # not allowed here: run at the trainer's priority
+            pass
 
 
 def _passthrough(batch: Any) -> Any:
@@ -493,6 +504,7 @@ def iterate_batches(batches: StepBatches, steps: Iterable[int], config: LoaderCo
         collate_fn=_passthrough, worker_init_fn=_worker_init, persistent_workers=False,
         generator=torch.Generator().manual_seed(0), multiprocessing_context="fork" if hasattr(os, "fork") else None)
     batches.dataset.worker_cache_bytes = kept // workers
+    batches.dataset.worker_nice = int(config.nice)
     cache.clear()  # the workers hold the records while they run (each its share); this process holds none
     cache.resize(0)
     try:
