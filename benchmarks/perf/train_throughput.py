@@ -131,7 +131,17 @@ def measure(name: str, data: str, config: str, *, workers: int, cache: str, cold
     tcfg = train_config_for(name, config)
     B, seed = tcfg.batch_size, tcfg.seed
     torch.manual_seed(0)
-    model = build_model(name, config).to(dev)
+    model = build_model(name, config)
+    adapt = getattr(model, "inputs_for", None)  # as `graspfactory train` does: e.g. RGB input on depth-only data
+    if adapt is not None:
+        from graspfactory.factory.store import open_dataset
+
+        change, why = adapt(open_dataset(data)[indices[0] if indices else 0])
+        if change:
+            torch.manual_seed(0)
+            model = build_model(name, {"preset": config, **change})
+            print(f"# {name}: {why}")
+    model = model.to(dev)
     model.train()
     opt = make_optimizer(list(model.parameters()), tcfg)
     out: dict[str, Any] = {"model": name, "config": config, "batch_size": B, "sampler": getattr(model, "sampler", "scenes")}
