@@ -6,7 +6,9 @@ Grasps, per candidate (see ``docs/LABELERS.md``):
 2. FCL: the open hand swept along the approach vs objects and table → ``collision`` (decides the
    candidate negative, no trial);
 3. ray-cast finger contacts → ``contacts``, contact-derived ``width``, ``object_index``;
-   force closure over the μ list → ``min_mu`` (μ* itself past the list, inf = no friction closes it);
+   force closure over the μ list → ``min_mu`` (μ* itself past the list, inf = no friction closes it); with
+   ``force_closure.rule: graspnet`` μ* is GraspNet-1Billion's instead (:mod:`labelers.graspnet_rule`: one line at
+   the fingertips of the contact-centred grasp, dex-net's search on an SDF of the true mesh);
 4. a MuJoCo trial (:func:`labelers.physics.grasp_trials`) for every collision-free candidate whose fingers can
    close on an object (``physics``; ``max_trials`` > 0 caps how many, in candidate order) → ``physics``
    outcome; ``width`` = the gap measured where both pads closed on the object, else the contact width;
@@ -136,6 +138,12 @@ def evaluate_candidates(ctx: LabelContext, spec: GraspLabelsSpec, c: Candidates)
         valid[free] = fc.valid
         travel[free] = fc.free_travel
         mu_star[free] = np.where(fc.valid, min_friction(fc.points, fc.normals), np.inf)
+        if spec.force_closure is not None and spec.force_closure.rule == "graspnet":
+            from graspfactory.labelers.graspnet_rule import graspnet_min_friction
+
+            v = free[fc.valid]
+            mu_star[v] = graspnet_min_friction(ctx.record.scene, g, c.position[v], c.R[v], width[v], contacts[v],
+                                               obj[v])
     if spec.force_closure is not None:
         min_mu = min_mu_over_list(mu_star, spec.force_closure.mu)
         fc_ok = mu_star <= success_friction(ctx, spec, obj) + 1e-6

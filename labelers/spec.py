@@ -46,6 +46,8 @@ if TYPE_CHECKING:  # imported lazily: factory.spec imports this module, so a mod
     from graspfactory.factory.core.errors import Ctx
 
 DEFAULT_MU = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
+#: Force-closure rules of ``labels.grasps.force_closure.rule``.
+FC_RULES = ("pad_lines", "graspnet")
 
 
 # ------------------------------------------------------------------------------------------ classes
@@ -93,9 +95,15 @@ class ForceClosureSpec:
 
     mu: tuple[float, ...] = DEFAULT_MU
     success_mu: float | None = None
+    #: how μ* is found: ``pad_lines`` (our 3 × 5 pad lines on the convex parts, least-μ line) or ``graspnet``
+    #: (GraspNet-1Billion's rule, :mod:`labelers.graspnet_rule`: one line at the fingertips, dex-net's SDF search)
+    rule: str = "pad_lines"
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mu": list(self.mu), "success_mu": "pair" if self.success_mu is None else self.success_mu}
+        d: dict[str, Any] = {"mu": list(self.mu), "success_mu": "pair" if self.success_mu is None else self.success_mu}
+        if self.rule != "pad_lines":  # the default stays out, so specs written before the field keep their hash
+            d["rule"] = self.rule
+        return d
 
 
 @dataclass(frozen=True)
@@ -336,7 +344,8 @@ def parse_force_closure(node: Mapping[str, Any], ctx: Ctx) -> ForceClosureSpec:
             return None
         return _MU(c, v)
 
-    return _parse_fields(ForceClosureSpec, node, ctx, {"mu": mu_list, "success_mu": success})
+    return _parse_fields(ForceClosureSpec, node, ctx, {"mu": mu_list, "success_mu": success,
+                                                       "rule": _one_of(FC_RULES)})
 
 
 def _table_condim(c: Ctx, v: Any) -> int:

@@ -66,7 +66,7 @@ labels:
   grasps:
     sampler: {type: grid, on: cloud}                       # GraspNet-style views × angles × depths on visible points
     collision: true
-    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}   # success at each object's own friction (success_mu: pair)
+    force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2], rule: graspnet}   # GraspNet's own rule (fingertip line, dex-net SDF); success at each object's friction
     physics: false                                         # analytic labels only, as GraspNet-1Billion
   suction: {points: 1024, on: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

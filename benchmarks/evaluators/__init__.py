@@ -9,6 +9,7 @@ from graspfactory.benchmarks.evaluators import (
     contact_coverage,  # noqa: F401,E402  (registers "contact_coverage")
     graspnet_ap,  # noqa: F401,E402  (registers "graspnet_ap")
     latency,  # noqa: F401,E402  (registers "latency")
+    pad_contact_ap,  # noqa: F401,E402  (registers "pad_contact_ap")
     rectangle,  # noqa: F401,E402  (registers "rectangle")
     suction_ap,  # noqa: F401,E402  (registers "suction_ap")
 )

@@ -1,18 +1,28 @@
-"""``graspnet_ap``: GraspNet-1Billion's offline AP on stored test scenes, judged on the true meshes.
+"""``graspnet_ap``: GraspNet-1Billion's offline AP, graspnetAPI 1.2.11's protocol on our stored scenes.
 
-Per view of every stored test scene (following graspnetAPI's ``GraspNetEval.eval_scene`` / ``eval_grasp``):
+Per view of every stored test scene, as graspnetAPI's ``GraspNetEval.eval_scene`` / ``eval_utils.eval_grasp`` do it
+(the judge itself is :mod:`labelers.graspnet_rule`):
 
-1. the model's grasps for that view; widths clipped to [0, the gripper's opening] (graspnetAPI: [0, 0.1] m);
-2. pose NMS: greedy by score, suppress within 3 cm **and** 30° (graspnetAPI ``nms(0.03, 30°)``);
-3. each grasp assigned to the nearest object surface point; the best 10 per object kept, then the best
-   ``top_k`` (50) of the scene, sorted by score;
-4. each judged on the true meshes (:mod:`._judge`): collision of the open hand with objects or table (at the
-   pose or along the approach) or fingers that close on no single object → wrong at every μ; otherwise right
-   at μ when its minimal force-closure friction μ* <= μ, for μ in {0.2, 0.4, …, 1.2};
-5. precision@k for k = 1..50, missing grasps counting as wrong (precision@k divides by k).
+1. the model's grasps in graspnetAPI's parametrisation (:func:`labelers.graspnet_rule.to_graspnet`: GraspNet's
+   fingertips at ours, its bottom plate at our palm face, width = predicted + 2 × ``width_clearance``, clipped to
+   [0, 0.1] m);
+2. pose NMS on GraspNet's grasp point ``t`` and rotation: greedy by score, suppressed within 3 cm **and** 30°;
+3. each grasp assigned to the object of the nearest *model point* (the exported model surface voxel-downsampled at
+   8 mm, as graspnetAPI's ``voxel_sample_points``); the best 10 per object kept, then every kept grasp scoring at
+   least the scene's 50th best score;
+4. per object, the scene points (all model points and graspnetAPI's 1 m table lattice) inside the object's box
+   ± 5 cm against GraspNet's finger, bottom-plate and between-finger boxes: a point in the hand is a collision,
+   fewer than 10 between the fingers is empty — wrong at every μ;
+5. the rest: dex-net's force closure on one contact line at the fingertips of the assigned object (unsigned
+   friction-cone angle): by default (``contacts: sdf``) dex-net's own line search on a signed-distance grid of the
+   object's true mesh made as GraspNet's are (100 cells across, 5 cells padding, 6 significant digits), quirks
+   included (a nearly linear zero crossing is refused, which loses some contacts on flat faces); ``contacts: mesh``
+   casts the line on the true mesh instead. graspnetAPI's score = the least μ of {0.2, …, 1.2} in closure, −1 none;
+6. sorted by score; precision@k for k = 1..50 (missing grasps wrong), right at μ when 0 < score <= μ.
 
-AP_μ = mean of precision@k over k and views; AP = mean of AP_μ over μ. Reported for all views and by scene
-split: ``seen`` (every object from the train split of assets) and ``novel`` (an object of the test split).
+AP_μ = mean of precision@k over k and views; AP = mean over μ. ``seen``/``novel`` split as the other evaluators.
+Tested against graspnetAPI itself (``tests/benchmarks/test_graspnet_reference.py``, slow). ``pad_contact_ap`` keeps
+the same list handling with our stricter hand and pad-contact judge.
 """
 
 from __future__ import annotations
@@ -32,10 +42,66 @@ from graspfactory.benchmarks.evaluators._common import (
     predict,
     scene_split,
 )
-from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k, rank_by_score, top_per_group
-from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
+from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
 from graspfactory.factory.core.frames import quat_to_matrix
+from graspfactory.labelers import graspnet_rule as gr
+from graspfactory.labelers.gripper import GripperSpec
+
+#: graspnetAPI's friction list (``eval_scene``'s ``list_coe_of_friction``).
+GRASPNET_MU = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
+
+GraspNetScene = gr.GraspNetScene
+
+
+@dataclass(frozen=True)
+class GraspNetJudgement:
+    """Per judged grasp (M,), in graspnetAPI's scene-level order (descending score): index into the view's
+    predictions; object; collision; empty; score = graspnetAPI's quality (least listed μ in closure, −1 wrong);
+    alpha = the friction-cone angle (rad, inf where no contacts)."""
+
+    index: np.ndarray
+    object_index: np.ndarray
+    collision: np.ndarray
+    empty: np.ndarray
+    score: np.ndarray
+    alpha: np.ndarray
+
+
+def select_grasps(scene: GraspNetScene, g: gr.GNGrasps, score: np.ndarray, *, per_object: int = 10,
+                  top_k: int = 50, nms_trans: float = 0.03, nms_rot: float = np.deg2rad(30.0)
+                  ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Steps 2–3: (indices of the selected grasps by object then score, their objects, grasps left after NMS)."""
+    s = np.asarray(score, float)
+    keep = pose_nms(g.t, g.R, s, trans_thresh=nms_trans, rot_thresh=nms_rot)
+    obj = scene.assign(g.t[keep])
+    per: list[np.ndarray] = []
+    for k in range(len(scene.models)):
+        idx = keep[obj == k]
+        per.append(idx[np.argsort(-s[idx], kind="stable")][:per_object])
+    allk = np.concatenate(per) if per else np.zeros(0, np.int64)
+    if len(allk) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), len(keep)
+    ranked = np.sort(s[allk])[::-1]
+    min_score = ranked[min(top_k - 1, len(ranked) - 1)]
+    sel = [p[s[p] >= min_score] for p in per]
+    objs = [np.full(len(p), k, np.int64) for k, p in enumerate(sel)]
+    return np.concatenate(sel), np.concatenate(objs), len(keep)
+
+
+def judge_view(scene: GraspNetScene, g: gr.GNGrasps, score: np.ndarray, **select) -> tuple[GraspNetJudgement, int]:
+    """Steps 2–6 for one view's grasps (graspnetAPI parametrisation, world frame) and scores (N,)."""
+    sel, obj, n_nms = select_grasps(scene, g, score, **select)
+    v = gr.judge_grasps(scene, g.take(sel), obj)
+    col, empty, q, alpha = v.collision, v.empty, v.score, v.alpha
+    order = np.argsort(-np.asarray(score, float)[sel], kind="stable")
+    j = GraspNetJudgement(sel[order], obj[order], col[order], empty[order], q[order], alpha[order])
+    return j, n_nms
+
+
+def view_accuracy(j: GraspNetJudgement, mu: tuple[float, ...] = GRASPNET_MU, top_k: int = 50) -> np.ndarray:
+    """(top_k, len(mu)) precision@k of a judged view: right at μ when 0 < score <= μ (graspnetAPI ``eval_scene``)."""
+    return np.stack([precision_at_k((j.score > 0) & (j.score <= m + 1e-9), top_k) for m in mu], axis=1)
 
 
 @dataclass(frozen=True)
@@ -48,13 +114,13 @@ class GraspNetAPParams:
     max_scenes: int = 0  #: 0 = every test scene
     max_views: int = 0  #: views per scene, 0 = all stored views
     cloud: str = "fused"  #: "fused" (what the models train on) | "view" (only that view's cloud)
-    approach: float = 0.05  #: m, approach distance of the collision check
-    open_margin: float = 0.005  #: m per side added to the predicted width for the open hand
+    width_clearance: float = gr.WIDTH_CLEARANCE  #: m per side added to the predicted width (as ``export graspnet``)
+    contacts: str = "sdf"  #: "sdf" (dex-net's line search on a GraspNet-like SDF) | "mesh" (ray cast, true mesh)
 
 
 @dataclass(frozen=True)
 class ViewScore:
-    """The judged top-k of one view: accuracy (top_k, len(mu)) precision@k; ranked rows for the raw table."""
+    """The judged list of one view: accuracy (top_k, len(mu)) precision@k; ranked rows for the raw table."""
 
     accuracy: np.ndarray
     ranked: pd.DataFrame
@@ -63,29 +129,26 @@ class ViewScore:
     judge_s: float
 
 
-def score_view(judge: SceneJudge, grasps, p: GraspNetAPParams) -> ViewScore:
-    """Steps 1–5 of the module docstring for one view's ``GraspPredictions`` against ``judge``'s scene."""
+def score_view(scene: GraspNetScene, grasps, p: GraspNetAPParams, gripper: GripperSpec) -> ViewScore:  # noqa: ANN001
+    """Steps 1–6 of the module docstring for one view's ``GraspPredictions`` (world frame)."""
     t0 = time.perf_counter()
     n = len(grasps)
-    mu = np.asarray(p.mu, float)
-    cols = {"rank": [], "score": [], "x": [], "y": [], "z": [], "width": [], "object": [], "collision": [],
-            "empty": [], "mu_star": []}
+    cols = ["rank", "score", "x", "y", "z", "width", "object", "collision", "empty", "gn_score", "alpha"]
     if n == 0:
-        return ViewScore(np.zeros((p.top_k, len(mu))), pd.DataFrame(cols), 0, 0, time.perf_counter() - t0)
+        return ViewScore(np.zeros((p.top_k, len(p.mu))), pd.DataFrame({c: [] for c in cols}), 0, 0,
+                         time.perf_counter() - t0)
     pos = np.asarray(grasps.position, float)
-    q = np.asarray(grasps.quat_xyzw, float)
-    w = np.clip(np.asarray(grasps.width, float), 0.0, judge.gripper.max_opening)
+    R = quat_to_matrix(np.asarray(grasps.quat_xyzw, float))
     s = np.asarray(grasps.score, float)
-    keep = pose_nms(pos, quat_to_matrix(q), s, trans_thresh=p.nms_trans, rot_thresh=np.deg2rad(p.nms_rot_deg))
-    obj = judge.nearest_object(pos[keep])
-    sel = keep[top_per_group(obj, s[keep], p.per_object)]
-    sel = sel[rank_by_score(s[sel])][: p.top_k]
-    j = judge.grasps(pos[sel], q[sel], w[sel])
-    acc = np.stack([precision_at_k(j.correct(m), p.top_k) for m in mu], axis=1)
-    ranked = pd.DataFrame({"rank": np.arange(len(sel)), "score": s[sel], "x": pos[sel, 0], "y": pos[sel, 1],
-                           "z": pos[sel, 2], "width": w[sel], "object": j.object_index.astype(np.int64),
-                           "collision": j.collision, "empty": j.empty, "mu_star": j.mu_star})
-    return ViewScore(acc, ranked, n, len(keep), time.perf_counter() - t0)
+    g = gr.to_graspnet(pos, R, np.asarray(grasps.width, float), gripper, clearance=p.width_clearance)
+    j, n_nms = judge_view(scene, g, s, per_object=p.per_object, top_k=p.top_k, nms_trans=p.nms_trans,
+                          nms_rot=np.deg2rad(p.nms_rot_deg))
+    acc = view_accuracy(j, p.mu, p.top_k)
+    i = j.index
+    ranked = pd.DataFrame({"rank": np.arange(len(i)), "score": s[i], "x": pos[i, 0], "y": pos[i, 1], "z": pos[i, 2],
+                           "width": g.width[i], "object": j.object_index, "collision": j.collision, "empty": j.empty,
+                           "gn_score": j.score, "alpha": j.alpha})
+    return ViewScore(acc, ranked, n, n_nms, time.perf_counter() - t0)
 
 
 @EVALUATORS.register("graspnet_ap")
@@ -94,11 +157,13 @@ class GraspNetAP:
     needs: ClassVar[frozenset] = frozenset({Output.GRASPS})
     Params: ClassVar[type] = GraspNetAPParams
     metrics: ClassVar[tuple[MetricInfo, ...]] = (
-        MetricInfo("ap", doc="GraspNet AP: precision@k (k = 1..50) averaged over views, k and μ ∈ {0.2..1.2}"),
+        MetricInfo("ap", doc="GraspNet AP by graspnetAPI's protocol and judge: precision@k (k = 1..50) averaged over "
+                             "views, k and μ ∈ {0.2..1.2}"),
         MetricInfo("ap_0.8", doc="AP at μ = 0.8"),
         MetricInfo("ap_0.4", doc="AP at μ = 0.4"),
         *(MetricInfo(f"ap_mu_{m:.1f}", doc=f"AP at μ = {m:.1f}") for m in GRASPNET_MU),
-        MetricInfo("collision_rate", higher_is_better=False, doc="fraction of the judged top-k grasps in collision"),
+        MetricInfo("collision_rate", higher_is_better=False,
+                   doc="fraction of the judged grasps in collision or empty by GraspNet's point hand"),
     )
 
     def evaluate(self, ctx: EvalContext) -> EvalResult:
@@ -108,19 +173,19 @@ class GraspNetAP:
         gripper = gripper_of(ctx)
         views, ranked = [], []
         accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        collisions, judged = 0, 0
+        bad, judged = 0, 0
         for rec in eval_records(ctx, p.max_scenes):
-            judge = SceneJudge(rec.scene, gripper, approach=p.approach, open_margin=p.open_margin)
+            scene = GraspNetScene(rec.scene, p.contacts)
             split = scene_split(rec)
             nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
             for v in range(nv):
                 t0 = time.perf_counter()
                 pred = predict(ctx.model, observation(rec, v, p.cloud), rec, gripper, precision=ctx.precision)
                 model_s = time.perf_counter() - t0
-                vs = score_view(judge, pred.grasps, p)
+                vs = score_view(scene, pred.grasps, p, gripper)
                 accs["all"].append(vs.accuracy)
                 accs[split].append(vs.accuracy)
-                collisions += int(vs.ranked["collision"].sum())
+                bad += int((vs.ranked["collision"] | vs.ranked["empty"]).sum()) if len(vs.ranked) else 0
                 judged += len(vs.ranked)
                 row = {"scene": int(rec.index), "view": v, "split": split, "n_predicted": vs.n_predicted,
                        "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
@@ -147,8 +212,7 @@ class GraspNetAP:
                     metrics.append(MetricValue(name, float(A[:, :, [abs(m - x) < 1e-9 for x in mu]].mean()), split, n))
             for i, m in enumerate(mu):
                 metrics.append(MetricValue(f"ap_mu_{m:.1f}", float(A[:, :, i].mean()), split, n))
-        metrics.append(MetricValue("collision_rate", collisions / judged if judged else 0.0, "all", judged))
-        # per-view precision@k curves (views × k, one column per μ) for the reports
+        metrics.append(MetricValue("collision_rate", bad / judged if judged else 0.0, "all", judged))
         curves = []
         for i, a in enumerate(accs["all"]):
             for k in range(p.top_k):

@@ -97,7 +97,7 @@ def clutter(spec, library, rounds: int, objects: int) -> None:
 
 def graspnet(spec, library, scenes: int) -> None:
     from graspfactory.benchmarks.evaluators._judge import SceneJudge
-    from graspfactory.benchmarks.evaluators.graspnet_ap import GraspNetAPParams, score_view
+    from graspfactory.benchmarks.evaluators.pad_contact_ap import PadContactAPParams as GraspNetAPParams, score_view
     from graspfactory.factory.core.frames import quat_to_matrix
     from graspfactory.factory.pipeline.stages import run_scene
     from graspfactory.labelers.collision import check_collision_loop
@@ -124,7 +124,7 @@ def graspnet(spec, library, scenes: int) -> None:
         j = SceneJudge(r.scene, gripper)
         _ = j.collider, j.geom.dense_tree
     setup = time.perf_counter() - t1
-    print(f"graspnet_ap (antipodal predictions, {len(recs)} scenes, {len(views)} views, {judged} grasps judged): "
+    print(f"pad_contact_ap (antipodal predictions, {len(recs)} scenes, {len(views)} views, {judged} grasps judged): "
           f"{len(views) / dt:.1f} views/s/core excluding model time (goal >= 20); "
           f"{len(views) / (dt + setup):.1f} incl. per-scene geometry ({1000 * setup / len(recs):.0f} ms/scene)")
     # reference: the per-grasp FCL loop on the collision step of the same top-50 lists

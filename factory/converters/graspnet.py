@@ -655,12 +655,24 @@ def export_grasp_frames(g, tip_offset: float, clearance: float = WIDTH_CLEARANCE
     return T, np.minimum(2.0 * half + 2.0 * clearance, 0.1)
 
 
-def _dense_surface(vertices: np.ndarray, faces: np.ndarray, edge: float = MODEL_EDGE) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
+def model_surface(vertices: np.ndarray, faces: np.ndarray, edge: float = MODEL_EDGE) -> tuple[np.ndarray, np.ndarray]:
+    """The dense model surface written as a model PLY (:func:`labelers.graspnet_rule.model_surface`)."""
+    from graspfactory.labelers.graspnet_rule import model_surface as surface
 
-    v, f = trimesh.remesh.subdivide_to_size(np.asarray(vertices, float), np.asarray(faces, np.int64), max_edge=edge,
-                                            max_iter=12)
-    return v, f
+    return surface(vertices, faces, edge)
+
+
+def _graspnet_rule_rows(state, Tg: np.ndarray, gw: np.ndarray, gk, depth: float):  # noqa: ANN001, ANN202
+    """The exported rows that GraspNet's rule calls right, with its μ: (Tg, gw, grasps, μ (M,), rejected count)."""
+    from graspfactory.labelers import graspnet_rule as gr
+
+    scene = gr.GraspNetScene(state)
+    z = Tg[:, :3, 2]
+    gg = gr.GNGrasps(Tg[:, :3, 3] - depth * z, Tg[:, :3, :3] @ gr.M_GN.T, np.minimum(gw, gr.GN_HAND["MAX_WIDTH"]),
+                     np.full(len(Tg), float(depth)))
+    v = gr.judge_grasps(scene, gg, scene.assign(gg.t))
+    good = np.flatnonzero(v.good)
+    return Tg[good], gw[good], gk.take(good), np.clip(v.score[good], 0.1, 1.0), int(len(Tg) - len(good))
 
 
 def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: str = "realsense",
@@ -668,7 +680,7 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
                     scene_ids: Sequence[int] | None = None, gripper=None,
                     width_clearance: float = WIDTH_CLEARANCE, cup=None,  # noqa: ANN001
                     fit_width: bool = True, dense_labels: bool = False, dense_config=None,  # noqa: ANN001
-                    progress: bool = True) -> dict[str, int]:
+                    progress: bool = True, graspnet_rule: bool = True) -> dict[str, int]:
     """Write a graspnetAPI-shaped root: models, scene folders per record (scene id = record index), and per view
     ``grasps/scene_XXXX/<camera>/AAAA.npy`` (N, 17) and ``suction/scene_XXXX/<camera>/suction/AAAA.npz``.
 
@@ -692,6 +704,12 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
     per model and ``collision_label/scene_XXXX/collision_labels.npz`` per scene, by :mod:`labelers.dense` with
     GraspNet's gripper (the ``graspnet`` preset) and ``dense_config`` (a ``labelers.dense.DenseConfig``, default
     GraspNet's grid); counted in ``dense_objects`` / ``dense_points`` / ``dense_seconds``; ``progress`` shows a bar.
+    graspnet_rule : (default) each exported row is judged by GraspNet's own rule on its exported frame and width
+    (:mod:`labelers.graspnet_rule`: graspnetAPI's point hand against the voxel-sampled model points and the table
+    lattice, dex-net's fingertip force closure on a GraspNet-like SDF of the true mesh): the stored μ (score =
+    1.1 − μ) is the least μ of GraspNet's list in closure, and rows GraspNet's evaluator would call wrong (collision,
+    empty, no closure up to μ = 1.2) are left out, counted in ``graspnet_rule_rejected``. ``False``: our labels'
+    ``min_mu`` clipped to [0.1, 1.0], every row kept.
     """
     if camera not in CAMERAS:
         raise ValueError(f"camera: got {camera!r}; allowed: {', '.join(CAMERAS)}")
@@ -711,7 +729,9 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
     (out_dir / "graspfactory_export.json").write_text(json.dumps({
         "rows": "rows with success (physics SUCCESS where a trial ran, else force closure at the simulated "
                 "friction), not in collision, min_mu <= fric_max",
-        "score": "1.1 - clip(min_mu, 0.1, 1.0)", "fric_max": fric_max if np.isfinite(fric_max) else None,
+        "score": ("1.1 - clip(mu, 0.1, 1.0), mu = the least mu of (0.2, ..., 1.2) closing the exported grasp by "
+                  "GraspNet's rule (graspnetAPI eval_grasp: fingertip line, dex-net SDF); rows it calls wrong left out")
+        if graspnet_rule else "1.1 - clip(min_mu, 0.1, 1.0)", "graspnet_rule": bool(graspnet_rule), "fric_max": fric_max if np.isfinite(fric_max) else None,
         "tip_offset": tip_offset, "width_clearance": float(width_clearance), "depth": float(depth),
         "gripper": gripper.name, "centred_on_contacts": True, "model_edge": MODEL_EDGE,
         "width": ("contact width, widened to the object's true surface across GraspNet's finger volume, "
@@ -727,7 +747,7 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
             i, _, new = names.add(a)
             ids.append(i)
             if i not in dense:
-                dv, df = _dense_surface(a.vertices, a.faces)
+                dv, df = model_surface(a.vertices, a.faces)
                 dense[i] = dv
                 if new:
                     write_ply(out_dir / "models" / f"{i:03d}" / "nontextured.ply", dv, df)
@@ -757,6 +777,10 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
                 for i, T in zip(ids, st.T_world_obj, strict=True)] if fit_width else None
         Tg, gw = export_grasp_frames(gk, tip_offset, width_clearance, surfaces=surf, depth=depth,
                                      reach=0.5 * float(gripper.max_opening))
+        mu_out = np.clip(gk.min_mu, 0.1, 1.0)
+        if graspnet_rule and len(gk):
+            Tg, gw, gk, mu_out, rejected = _graspnet_rule_rows(st, Tg, gw, gk, depth)
+            counts["graspnet_rule_rejected"] = counts.get("graspnet_rule_rejected", 0) + rejected
         oid_g = np.where(gk.object_index >= 0, ids[np.clip(gk.object_index, 0, max(len(ids) - 1, 0))] if len(ids) else -1, -1)
         su = r.labels.suction
         oid_s = np.where(su.object_index >= 0, ids[np.clip(su.object_index, 0, max(len(ids) - 1, 0))] if len(ids) else -1, -1)
@@ -775,7 +799,7 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
             write_annotation_xml(cdir / "annotations" / f"{a:04d}.xml", ids, T_cam_model)
             gp = out_dir / "grasps" / f"scene_{sid:04d}" / camera / f"{a:04d}.npy"
             gp.parent.mkdir(parents=True, exist_ok=True)
-            np.save(gp, grasps_to_array(T_cw[None] @ Tg, gw, np.clip(gk.min_mu, 0.1, 1.0), oid_g, depth))
+            np.save(gp, grasps_to_array(T_cw[None] @ Tg, gw, mu_out, oid_g, depth))
             if len(su):
                 sp = out_dir / "suction" / f"scene_{sid:04d}" / camera / "suction" / f"{a:04d}.npz"
                 sp.parent.mkdir(parents=True, exist_ok=True)

@@ -111,7 +111,8 @@ def test_xml_poses_equal_meta(tmp_path: Path) -> None:
 
 def test_round_trip(tmp_path: Path) -> None:
     recs = [two_box_record(0, size=1.0), two_box_record(3, size=1.0)]
-    counts = graspnet.export_graspnet(recs, tmp_path / "out", fit_width=False)  # widths: identity round trip
+    # widths and μ: identity round trip (no fit to the true surface, our own μ)
+    counts = graspnet.export_graspnet(recs, tmp_path / "out", fit_width=False, graspnet_rule=False)
     assert counts["grasps"] == 6 and counts["skipped"] == 2  # only the labels that succeeded (μ 0.8 did not)
     cdir = tmp_path / "out" / "scenes" / "scene_0003" / "realsense"
     for f in ("camK.npy", "camera_poses.npy", "cam0_wrt_table.npy", "depth/0001.png", "label/0001.png",
@@ -216,7 +217,7 @@ def test_exported_positives_hold_the_object_between_graspnets_fingers(tmp_path: 
 
     rec = dataclasses.replace(rec, views=views, labels=LabelSet(grasps=g))
     assert g.success.sum() >= 5
-    counts = graspnet.export_graspnet([rec], tmp_path / "out")
+    counts = graspnet.export_graspnet([rec], tmp_path / "out", graspnet_rule=False)
     assert counts["grasps"] == int((g.success & ~g.collision).sum())
     arr = np.load(tmp_path / "out" / "grasps" / "scene_0000" / "realsense" / "0000.npy")
     v, _ = load_mesh(tmp_path / "out" / "models" / "000" / "nontextured.ply")

@@ -55,7 +55,7 @@ def _records():
 def exported(tmp_path_factory):
     recs = _records()
     root = tmp_path_factory.mktemp("sn")
-    counts = graspnet.export_graspnet(recs, root)
+    counts = graspnet.export_graspnet(recs, root, graspnet_rule=False)
     return recs, root, counts
 
 

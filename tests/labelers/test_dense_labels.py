@@ -323,7 +323,7 @@ def test_export_dense_labels_round_trips_through_the_importer(tmp_path, gn):
     cfg = dense.DenseConfig(voxel=0.03)  # a few points per box: the grid itself stays GraspNet's
     recs = [two_box_record(0, size=1.0)]
     counts = graspnet.export_graspnet(recs, tmp_path / "out", fit_width=False, dense_labels=True, dense_config=cfg,
-                                      progress=False)
+                                      progress=False, graspnet_rule=False)
     root = tmp_path / "out"
     assert counts["dense_objects"] == 2 and counts["dense_scenes"] == 1
     info = json.loads((root / "graspfactory_export.json").read_text())

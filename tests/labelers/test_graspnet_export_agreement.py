@@ -54,6 +54,6 @@ def test_an_exported_box_grasp_is_good_by_graspnets_gripper(tmp_path, franka):
     res = graspnet_export_check(tmp_path / "fit")
     assert res["grasps"] == 1 and res["ok"] == 1 and res["empty"] == 0 and res["collision"] == 0
     # the contact width alone (no fit to the true surface): GraspNet's fingers cut into the box
-    graspnet.export_graspnet([_record(0.05)], tmp_path / "raw", fit_width=False)
+    graspnet.export_graspnet([_record(0.05)], tmp_path / "raw", fit_width=False, graspnet_rule=False)
     res = graspnet_export_check(tmp_path / "raw")
     assert res["collision"] == 1 and res["ok"] == 0

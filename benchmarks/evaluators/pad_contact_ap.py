@@ -1,0 +1,162 @@
+"""``pad_contact_ap``: GraspNet-1Billion's ranking protocol with a stricter judge — our hand and pad contacts.
+
+The list handling is graspnetAPI's (NMS, top-10 per object, top-50, precision@k over GraspNet's μ list); the judge
+is not: collision is the open FCL hand (palm and fingers as boxes, swept along the approach) against the objects'
+convex parts and the table, and force closure is found on 3 × 5 pad lines cast on the convex parts, keeping the
+line that needs least friction (:mod:`._judge`). It is the physics the labels and the MuJoCo trials use; its numbers
+are *not* graspnetAPI's (``graspnet_ap`` gives those). Per view of every stored test scene:
+
+1. the model's grasps for that view; widths clipped to [0, the gripper's opening] (graspnetAPI: [0, 0.1] m);
+2. pose NMS: greedy by score, suppress within 3 cm **and** 30° (graspnetAPI ``nms(0.03, 30°)``);
+3. each grasp assigned to the nearest object surface point; the best 10 per object kept, then the best
+   ``top_k`` (50) of the scene, sorted by score;
+4. each judged on the true meshes (:mod:`._judge`): collision of the open hand with objects or table (at the
+   pose or along the approach) or fingers that close on no single object → wrong at every μ; otherwise right
+   at μ when its minimal force-closure friction μ* <= μ, for μ in {0.2, 0.4, …, 1.2};
+5. precision@k for k = 1..50, missing grasps counting as wrong (precision@k divides by k).
+
+AP_μ = mean of precision@k over k and views; AP = mean of AP_μ over μ. Reported for all views and by scene
+split: ``seen`` (every object from the train split of assets) and ``novel`` (an object of the test split).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import pandas as pd
+
+from graspfactory.benchmarks.evaluators._common import (
+    eval_records,
+    gripper_of,
+    num_views,
+    observation,
+    predict,
+    scene_split,
+)
+from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k, rank_by_score, top_per_group
+from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
+from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.factory.core.frames import quat_to_matrix
+
+
+@dataclass(frozen=True)
+class PadContactAPParams:
+    top_k: int = 50  #: grasps scored per view
+    per_object: int = 10  #: best grasps kept per object before the scene-level top-k (graspnetAPI)
+    nms_trans: float = 0.03  #: m
+    nms_rot_deg: float = 30.0
+    mu: tuple[float, ...] = GRASPNET_MU
+    max_scenes: int = 0  #: 0 = every test scene
+    max_views: int = 0  #: views per scene, 0 = all stored views
+    cloud: str = "fused"  #: "fused" (what the models train on) | "view" (only that view's cloud)
+    approach: float = 0.05  #: m, approach distance of the collision check
+    open_margin: float = 0.005  #: m per side added to the predicted width for the open hand
+
+
+@dataclass(frozen=True)
+class ViewScore:
+    """The judged top-k of one view: accuracy (top_k, len(mu)) precision@k; ranked rows for the raw table."""
+
+    accuracy: np.ndarray
+    ranked: pd.DataFrame
+    n_predicted: int
+    n_after_nms: int
+    judge_s: float
+
+
+def score_view(judge: SceneJudge, grasps, p: PadContactAPParams) -> ViewScore:
+    """Steps 1–5 of the module docstring for one view's ``GraspPredictions`` against ``judge``'s scene."""
+    t0 = time.perf_counter()
+    n = len(grasps)
+    mu = np.asarray(p.mu, float)
+    cols = {"rank": [], "score": [], "x": [], "y": [], "z": [], "width": [], "object": [], "collision": [],
+            "empty": [], "mu_star": []}
+    if n == 0:
+        return ViewScore(np.zeros((p.top_k, len(mu))), pd.DataFrame(cols), 0, 0, time.perf_counter() - t0)
+    pos = np.asarray(grasps.position, float)
+    q = np.asarray(grasps.quat_xyzw, float)
+    w = np.clip(np.asarray(grasps.width, float), 0.0, judge.gripper.max_opening)
+    s = np.asarray(grasps.score, float)
+    keep = pose_nms(pos, quat_to_matrix(q), s, trans_thresh=p.nms_trans, rot_thresh=np.deg2rad(p.nms_rot_deg))
+    obj = judge.nearest_object(pos[keep])
+    sel = keep[top_per_group(obj, s[keep], p.per_object)]
+    sel = sel[rank_by_score(s[sel])][: p.top_k]
+    j = judge.grasps(pos[sel], q[sel], w[sel])
+    acc = np.stack([precision_at_k(j.correct(m), p.top_k) for m in mu], axis=1)
+    ranked = pd.DataFrame({"rank": np.arange(len(sel)), "score": s[sel], "x": pos[sel, 0], "y": pos[sel, 1],
+                           "z": pos[sel, 2], "width": w[sel], "object": j.object_index.astype(np.int64),
+                           "collision": j.collision, "empty": j.empty, "mu_star": j.mu_star})
+    return ViewScore(acc, ranked, n, len(keep), time.perf_counter() - t0)
+
+
+@EVALUATORS.register("pad_contact_ap")
+class PadContactAP:
+    name: ClassVar[str] = "pad_contact_ap"
+    needs: ClassVar[frozenset] = frozenset({Output.GRASPS})
+    Params: ClassVar[type] = PadContactAPParams
+    metrics: ClassVar[tuple[MetricInfo, ...]] = (
+        MetricInfo("ap", doc="pad-contact AP (our hand, pad-line closure on the convex parts): precision@k (k = 1..50) averaged over views, k and μ ∈ {0.2..1.2}"),
+        MetricInfo("ap_0.8", doc="AP at μ = 0.8"),
+        MetricInfo("ap_0.4", doc="AP at μ = 0.4"),
+        *(MetricInfo(f"ap_mu_{m:.1f}", doc=f"AP at μ = {m:.1f}") for m in GRASPNET_MU),
+        MetricInfo("collision_rate", higher_is_better=False, doc="fraction of the judged top-k grasps in collision"),
+    )
+
+    def evaluate(self, ctx: EvalContext) -> EvalResult:
+        p: PadContactAPParams = ctx.params if isinstance(ctx.params, PadContactAPParams) else PadContactAPParams()
+        if p.cloud not in ("fused", "view"):
+            raise ValueError(f"pad_contact_ap.cloud: {p.cloud!r} is not one of: fused, view")
+        gripper = gripper_of(ctx)
+        views, ranked = [], []
+        accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
+        collisions, judged = 0, 0
+        for rec in eval_records(ctx, p.max_scenes):
+            judge = SceneJudge(rec.scene, gripper, approach=p.approach, open_margin=p.open_margin)
+            split = scene_split(rec)
+            nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
+            for v in range(nv):
+                t0 = time.perf_counter()
+                pred = predict(ctx.model, observation(rec, v, p.cloud), rec, gripper, precision=ctx.precision)
+                model_s = time.perf_counter() - t0
+                vs = score_view(judge, pred.grasps, p)
+                accs["all"].append(vs.accuracy)
+                accs[split].append(vs.accuracy)
+                collisions += int(vs.ranked["collision"].sum())
+                judged += len(vs.ranked)
+                row = {"scene": int(rec.index), "view": v, "split": split, "n_predicted": vs.n_predicted,
+                       "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
+                       "model_s": model_s, "judge_s": vs.judge_s}
+                for i, m in enumerate(p.mu):
+                    row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
+                views.append(row)
+                r = vs.ranked.copy()
+                r.insert(0, "view", v)
+                r.insert(0, "scene", int(rec.index))
+                ranked.append(r)
+        if not accs["all"]:
+            raise ValueError("pad_contact_ap: the test dataset has no scenes")
+        metrics: list[MetricValue] = []
+        mu = list(p.mu)
+        for split, a in accs.items():
+            if not a:
+                continue
+            A = np.stack(a)  # (views, top_k, len(mu))
+            n = len(a)
+            metrics.append(MetricValue("ap", float(A.mean()), split, n))
+            for name, m in (("ap_0.8", 0.8), ("ap_0.4", 0.4)):
+                if any(abs(m - x) < 1e-9 for x in mu):
+                    metrics.append(MetricValue(name, float(A[:, :, [abs(m - x) < 1e-9 for x in mu]].mean()), split, n))
+            for i, m in enumerate(mu):
+                metrics.append(MetricValue(f"ap_mu_{m:.1f}", float(A[:, :, i].mean()), split, n))
+        metrics.append(MetricValue("collision_rate", collisions / judged if judged else 0.0, "all", judged))
+        # per-view precision@k curves (views × k, one column per μ) for the reports
+        curves = []
+        for i, a in enumerate(accs["all"]):
+            for k in range(p.top_k):
+                curves.append({"view_row": i, "k": k + 1, **{f"p_mu_{m:.1f}": float(a[k, j]) for j, m in enumerate(mu)}})
+        raw = {"views": pd.DataFrame(views), "ranked": pd.concat(ranked, ignore_index=True),
+               "precision_at_k": pd.DataFrame(curves)}
+        return EvalResult(tuple(metrics), raw)

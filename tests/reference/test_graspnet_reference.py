@@ -1,0 +1,121 @@
+"""``graspnet_ap`` equals graspnetAPI 1.2.11's own evaluation (issue 23), and ``export graspnet`` positives pass it.
+
+Slow: builds (once, cached) a separate virtual environment with graspnetAPI from PyPI (``tests/reference/venvs.py``),
+exports a few clutter scenes built in code with ``export graspnet``, writes dex-net's ``textured.obj`` /
+``textured.sdf`` beside each model (``tests/reference/dexnet_models.py``), dumps the same oracle, antipodal and random
+predictions in GraspNet's dump layout and scores them with graspnetAPI's ``eval_grasp`` (driver:
+``tests/reference/graspnetapi_driver.py``) and with ``graspnet_ap``: per scene, AP within 1 AP point.
+
+    MUJOCO_GL=egl .venv/bin/python -m pytest -q -m slow tests/reference/test_graspnet_reference.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graspfactory.benchmarks.evaluators import graspnet_ap as gap
+from graspfactory.factory.camera import look_at
+from graspfactory.factory.converters import graspnet as gn
+from graspfactory.factory.core.frames import invert_transform, quat_to_matrix
+from graspfactory.factory.core.payloads import DepthViews
+from graspfactory.factory.testing.labelers import clutter_state, make_record
+from graspfactory.labelers import graspnet_rule as gr
+from graspfactory.labelers.gripper import preset
+
+from . import venvs
+from .dexnet_models import exported_assets, write_dexnet_models
+
+pytestmark = pytest.mark.slow
+pytest.importorskip("open3d")
+pytest.importorskip("embreex")
+
+HERE = Path(__file__).parent
+SCENES = (11, 12, 13)
+MODELS = ("oracle", "antipodal", "random")
+
+
+@pytest.fixture(scope="module")
+def reference_python():
+    try:
+        return venvs.ensure("graspnetapi-1.2.11", venvs.GRASPNETAPI)
+    except Exception as e:  # a build that fails is a failure, not a skip: the comparison is the point
+        pytest.fail(f"could not build the graspnetAPI reference environment: {e}")
+
+
+def _record(seed: int):
+    st = clutter_state(np.random.default_rng(seed), n=4)
+    rec = make_record(st, cloud_points=2000, seed=seed, index=seed)
+    T = look_at(np.array([0.15, -0.25, 0.55]), np.array([0.15, 0.15, 0.0]), up=(0, 0, 1))[None]
+    views = DepthViews(K=np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]]), T_world_cam=T,
+                       depth=np.full((1, 120, 160), 0.6, np.float32), mask=np.full((1, 120, 160), -1, np.int16))
+    return rec, dataclasses.replace(rec, views=views)
+
+
+def _predictions(name: str, rec, gripper):
+    from graspfactory.benchmarks.evaluators._common import observation, predict
+    from graspfactory.models.registry import build_model
+
+    g = predict(build_model(name), observation(rec, 0), rec, gripper).grasps
+    # unique scores, so both sides order the list the same way (graspnetAPI's sorts are not stable)
+    s = np.asarray(g.score, float) + 1e-6 * np.linspace(1, 0, len(g))
+    return dataclasses.replace(g, score=s.astype(np.float64))
+
+
+def _dump(path: Path, g, gripper, T_world_cam: np.ndarray, ids: np.ndarray) -> None:
+    gg = gr.to_graspnet(np.asarray(g.position, float), quat_to_matrix(np.asarray(g.quat_xyzw, float)),
+                        np.asarray(g.width, float), gripper)
+    T_cw = invert_transform(T_world_cam)
+    arr = np.zeros((len(gg), 17))
+    arr[:, 0] = g.score
+    arr[:, 1] = gg.width
+    arr[:, 2] = 0.02
+    arr[:, 3] = gg.depth
+    arr[:, 4:13] = (T_cw[:3, :3][None] @ gg.R).reshape(-1, 9)
+    arr[:, 13:16] = gg.t @ T_cw[:3, :3].T + T_cw[:3, 3]
+    arr[:, 16] = ids[0]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, arr)
+
+
+def _run_reference(py: Path, root: Path, dump: Path, scene_ids) -> dict[tuple[int, int], dict]:
+    cmd = [str(py), str(HERE / "graspnetapi_driver.py"), str(root), str(dump), "realsense",
+           *(f"{s}:0" for s in scene_ids)]
+    r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    line = [x for x in r.stdout.splitlines() if x.startswith("GRASPNETAPI_RESULT ")]
+    assert r.returncode == 0 and line, f"graspnetAPI driver failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return {(d["scene"], d["ann"]): d for d in json.loads(line[0].split(" ", 1)[1])}
+
+
+def test_graspnet_ap_equals_graspnetapi(reference_python, tmp_path):
+    gripper = preset("graspnet")
+    pairs = [_record(s) for s in SCENES]
+    root = tmp_path / "root"
+    gn.export_graspnet([v for _, v in pairs], root, gripper=gripper, progress=False)
+    write_dexnet_models(root, exported_assets(root, [v for _, v in pairs]))
+    p = gap.GraspNetAPParams()
+    table = []
+    for name in MODELS:
+        dump = tmp_path / f"dump_{name}"
+        ours = {}
+        for rec, recv in pairs:
+            ids = np.loadtxt(root / "scenes" / f"scene_{rec.index:04d}" / "object_id_list.txt", dtype=np.int64, ndmin=1)
+            g = _predictions(name, rec, gripper)
+            _dump(dump / f"scene_{rec.index:04d}" / "realsense" / "0000.npy", g, gripper, recv.views.T_world_cam[0], ids)
+            ours[rec.index] = gap.score_view(gap.GraspNetScene(rec.scene), g, p, gripper)
+        ref = _run_reference(reference_python, root, dump, [r.index for r, _ in pairs])
+        for sid, vs in ours.items():
+            table.append((name, sid, 100 * float(vs.accuracy.mean()), 100 * ref[(sid, 0)]["ap"],
+                          len(vs.ranked), len(ref[(sid, 0)]["rows"])))
+    print("\nmodel scene ours_AP graspnetAPI_AP n_ours n_ref")
+    for row in table:
+        print("%-9s %3d %6.2f %6.2f %3d %3d" % row)
+    for name, sid, a, b, n_ours, n_ref in table:
+        assert n_ours == n_ref, (name, sid, n_ours, n_ref)
+        assert abs(a - b) <= 1.0, (name, sid, a, b)
+    assert max(a for n, _, a, _, _, _ in table if n == "oracle") > 0  # the comparison is not between zeros
