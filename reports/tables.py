@@ -100,20 +100,24 @@ TABLES.add("clutter", TableDef(
              Column("DR", ("clutter_removal",), ("dr", "declutter_rate"), percent=True))))
 TABLES.add("graspnet", TableDef(
     name="graspnet", title="GraspNet-style average precision", count_unit="views",
-    protocol="graspnetAPI AP: top-50 grasps per view, precision@k averaged over k = 1..50 and friction "
-             "mu in {0.2, ..., 1.2}; AP0.8 / AP0.4 at one mu",
+    protocol="graspnetAPI AP (evaluator graspnet_ap, graspnetAPI 1.2.11's judge: its point hand on 8 mm model "
+             "points and the table, dex-net force closure on one fingertip line, SDFs of the true meshes): top-50 "
+             "grasps per view, precision@k averaged over k = 1..50 and friction mu in {0.2, ..., 1.2}; AP0.8 / "
+             "AP0.4 at one mu",
     group_by="split", groups=("seen", "novel"),
     columns=(Column("AP", ("graspnet_ap",), ("ap",), percent=True),
              Column("AP0.8", ("graspnet_ap",), ("ap_0.8", "ap0.8", "ap_mu0.8"), percent=True),
              Column("AP0.4", ("graspnet_ap",), ("ap_0.4", "ap0.4", "ap_mu0.4"), percent=True))))
 TABLES.add("suction", TableDef(
     name="suction", title="Suction average precision", count_unit="views",
-    protocol="SuctionNet AP: top-50 suction points per view, precision@k over seal/wrench score thresholds",
+    protocol="SuctionNet AP (evaluator suction_ap: suctionnetAPI's list handling, seal x wrench from our cup "
+             "model on the true meshes): top-50 suction points per view, precision@k over score thresholds",
     group_by="split", groups=(),
     columns=(Column("Suction AP", ("suction_ap",), ("suction_ap", "ap"), percent=True),)))
 TABLES.add("joint", TableDef(
     name="joint", title="Simultaneous grasp and suction (SGSIN-style)", count_unit="views",
-    protocol="grasp AP (graspnetAPI) and suction AP (SuctionNet) of one model on the same views; effector "
+    protocol="grasp AP (graspnet_ap: graspnetAPI's judge) and suction AP (suction_ap: SuctionNet's protocol, "
+             "our cup model) of one model on the same views; effector "
              "rate = share of picks for which the selection policy chose the parallel-jaw gripper",
     anchor=("suction_ap",),
     columns=(Column("Grasp AP", ("graspnet_ap",), ("ap",), splits=("all", "seen"), percent=True),

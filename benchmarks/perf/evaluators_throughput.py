@@ -97,7 +97,8 @@ def clutter(spec, library, rounds: int, objects: int) -> None:
 
 def graspnet(spec, library, scenes: int) -> None:
     from graspfactory.benchmarks.evaluators._judge import SceneJudge
-    from graspfactory.benchmarks.evaluators.pad_contact_ap import PadContactAPParams as GraspNetAPParams, score_view
+    from graspfactory.benchmarks.evaluators.pad_contact_ap import PadContactAPParams as GraspNetAPParams
+    from graspfactory.benchmarks.evaluators.pad_contact_ap import score_view
     from graspfactory.factory.core.frames import quat_to_matrix
     from graspfactory.factory.pipeline.stages import run_scene
     from graspfactory.labelers.collision import check_collision_loop

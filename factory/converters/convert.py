@@ -179,7 +179,7 @@ def _export_vgn(records: Iterable[SceneRecord], out: Path, *, converted_from: Ma
 def _export_graspnet(records: Iterable[SceneRecord], out: Path, *, converted_from: Mapping[str, Any],
                      camera: str = "realsense", depth: float | None = None,
                      gripper: Any = None, dense_labels: bool = False, dense_voxel: float = 0.005,
-                     progress: bool = True) -> dict[str, Any]:
+                     progress: bool = True, graspnet_rule: bool = True) -> dict[str, Any]:
     """Scene ids of data converted from GraspNet are kept; other datasets are numbered from 0. ``gripper``: the
     dataset's (its fingertip offset places GraspNet's fingertips; None = the Franka preset). ``dense_labels``:
     also GraspNet's dense ``grasp_label`` / ``collision_label`` files (``labelers.dense``, points every
@@ -192,7 +192,8 @@ def _export_graspnet(records: Iterable[SceneRecord], out: Path, *, converted_fro
     ids = converted_from.get("scene_ids") if converted_from.get("format") == "graspnet" else None
     return dict(graspnet.export_graspnet(records, out, camera=camera, depth=depth, scene_ids=ids,
                                          gripper=vgn._gripper(gripper), dense_labels=dense_labels,
-                                         dense_config=dense_config, progress=progress))
+                                         dense_config=dense_config, progress=progress,
+                                         graspnet_rule=graspnet_rule))
 
 
 def _export_contact_graspnet(records: Iterable[SceneRecord], out: Path, *,
@@ -274,6 +275,11 @@ FORMATS.add("graspnet", Format(
                                     "help": "grid of the dense labels' points on each model, m (default 0.005)"}),
         Option(("--quiet",), {"action": "store_true", "default": argparse.SUPPRESS,
                               "help": "no progress bar for the dense labels"}, param="progress", negate=True),
+        Option(("--no-graspnet-rule",), {"action": "store_true", "default": argparse.SUPPRESS,
+                                         "help": "store our labels' min mu and keep every successful row, instead "
+                                                 "of GraspNet's own rule (default: each row judged as graspnetAPI "
+                                                 "judges it; its mu stored, rows it calls wrong left out)"},
+               param="graspnet_rule", negate=True),
     )))
 FORMATS.add("vgn", Format(
     licence="VGN / GIGA data archives: no stated licence (code BSD-3-Clause / MIT)",

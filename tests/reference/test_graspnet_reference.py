@@ -83,13 +83,13 @@ def _dump(path: Path, g, gripper, T_world_cam: np.ndarray, ids: np.ndarray) -> N
     np.save(path, arr)
 
 
-def _run_reference(py: Path, root: Path, dump: Path, scene_ids) -> dict[tuple[int, int], dict]:
-    cmd = [str(py), str(HERE / "graspnetapi_driver.py"), str(root), str(dump), "realsense",
-           *(f"{s}:0" for s in scene_ids)]
+def _run_reference(py: Path, root: Path, jobs: list[tuple[Path, int]]) -> dict[tuple[str, int, int], dict]:
+    """graspnetAPI's scores of dump folders: {(dump, scene, view 0): result}."""
+    cmd = [str(py), str(HERE / "graspnetapi_driver.py"), str(root), "realsense", *(f"{d}:{s}:0" for d, s in jobs)]
     r = subprocess.run(cmd, capture_output=True, text=True, check=False)
     line = [x for x in r.stdout.splitlines() if x.startswith("GRASPNETAPI_RESULT ")]
     assert r.returncode == 0 and line, f"graspnetAPI driver failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
-    return {(d["scene"], d["ann"]): d for d in json.loads(line[0].split(" ", 1)[1])}
+    return {(d["dump"], d["scene"], d["ann"]): d for d in json.loads(line[0].split(" ", 1)[1])}
 
 
 def test_graspnet_ap_equals_graspnetapi(reference_python, tmp_path):
@@ -99,19 +99,20 @@ def test_graspnet_ap_equals_graspnetapi(reference_python, tmp_path):
     gn.export_graspnet([v for _, v in pairs], root, gripper=gripper, progress=False)
     write_dexnet_models(root, exported_assets(root, [v for _, v in pairs]))
     p = gap.GraspNetAPParams()
-    table = []
+    ours, jobs = {}, []
     for name in MODELS:
         dump = tmp_path / f"dump_{name}"
-        ours = {}
         for rec, recv in pairs:
             ids = np.loadtxt(root / "scenes" / f"scene_{rec.index:04d}" / "object_id_list.txt", dtype=np.int64, ndmin=1)
             g = _predictions(name, rec, gripper)
             _dump(dump / f"scene_{rec.index:04d}" / "realsense" / "0000.npy", g, gripper, recv.views.T_world_cam[0], ids)
-            ours[rec.index] = gap.score_view(gap.GraspNetScene(rec.scene), g, p, gripper)
-        ref = _run_reference(reference_python, root, dump, [r.index for r, _ in pairs])
-        for sid, vs in ours.items():
-            table.append((name, sid, 100 * float(vs.accuracy.mean()), 100 * ref[(sid, 0)]["ap"],
-                          len(vs.ranked), len(ref[(sid, 0)]["rows"])))
+            ours[(name, rec.index)] = gap.score_view(gap.GraspNetScene(rec.scene), g, p, gripper)
+            jobs.append((dump, rec.index))
+    ref = _run_reference(reference_python, root, jobs)
+    table = []
+    for (name, sid), vs in ours.items():
+        r = ref[(str(tmp_path / f"dump_{name}"), sid, 0)]
+        table.append((name, sid, 100 * float(vs.accuracy.mean()), 100 * r["ap"], len(vs.ranked), len(r["rows"])))
     print("\nmodel scene ours_AP graspnetAPI_AP n_ours n_ref")
     for row in table:
         print("%-9s %3d %6.2f %6.2f %3d %3d" % row)
@@ -119,3 +120,44 @@ def test_graspnet_ap_equals_graspnetapi(reference_python, tmp_path):
         assert n_ours == n_ref, (name, sid, n_ours, n_ref)
         assert abs(a - b) <= 1.0, (name, sid, a, b)
     assert max(a for n, _, a, _, _, _ in table if n == "oracle") > 0  # the comparison is not between zeros
+
+
+def _labelled(rule: str):
+    from graspfactory.labelers import run_labels
+    from graspfactory.labelers.spec import CollisionSpec, ForceClosureSpec, GraspLabelsSpec, LabelsSpec, SamplerSpec
+
+    spec = LabelsSpec(grasps=GraspLabelsSpec(sampler=SamplerSpec(type="antipodal", on="mesh", points=48, pairs=150),
+                                             collision=CollisionSpec(), force_closure=ForceClosureSpec(rule=rule),
+                                             physics=None), suction=None, graspness=None)
+    out = []
+    for s in SCENES:
+        _, recv = _record(s)
+        labels = run_labels(spec, preset("graspnet"), recv, np.random.default_rng(s))
+        out.append(dataclasses.replace(recv, labels=labels))
+    return out
+
+
+def test_exported_positives_pass_graspnetapi(reference_python, tmp_path):
+    """GraspNet's rule in the labels and the export: >= 90 % of the exported positives pass graspnetAPI's own test
+    (collision_detection + dex-net force closure), and their stored μ is graspnetAPI's. Prints the export's AP scored
+    as predictions by graspnetAPI (GraspNet-1Billion's own ground truth scores 30–46 % by users' reports)."""
+    gripper = preset("graspnet")
+    runs = {"graspnet_rule": (_labelled("graspnet"), True), "pad_lines_no_rule": (_labelled("pad_lines"), False)}
+    res = {}
+    for name, (recs, rule) in runs.items():
+        root = tmp_path / name
+        counts = gn.export_graspnet(recs, root, gripper=gripper, progress=False, graspnet_rule=rule)
+        write_dexnet_models(root, exported_assets(root, recs))
+        jobs = [(f"all={root / 'grasps'}", r.index) for r in recs] + [(root / "grasps", r.index) for r in recs]
+        ref = _run_reference(reference_python, root, jobs)
+        rows = [x for r in recs for x in ref[(f"all={root / 'grasps'}", r.index, 0)]["all"]]
+        ok = np.array([not x["collision"] and x["score"] > 0 for x in rows])
+        same = np.array([np.isclose(np.clip(x["score"], 0.1, 1.0), x["label_mu"], atol=1e-6) for x in rows])
+        ap = np.mean([ref[(str(root / "grasps"), r.index, 0)]["ap"] for r in recs])
+        res[name] = (len(rows), float(ok.mean()) if len(rows) else 0.0, float(same[ok].mean()) if ok.any() else 0.0,
+                     100 * ap, counts.get("graspnet_rule_rejected", 0))
+    print("\nexport              positives  pass_graspnetAPI  same_mu  export_AP(graspnetAPI)  rejected_by_rule")
+    for k, (n, p, s, ap, rej) in res.items():
+        print(f"{k:20s} {n:9d} {p:17.3f} {s:8.3f} {ap:22.1f} {rej:17d}")
+    n, p, s, _, _ = res["graspnet_rule"]
+    assert n >= 20 and p >= 0.9 and s >= 0.9, res
