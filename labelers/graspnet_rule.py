@@ -290,10 +290,14 @@ class SdfGrid:
         return self.res * np.sqrt(2) / 2
 
     def to_grid(self, p: np.ndarray) -> np.ndarray:
-        return (np.asarray(p, float) - self.origin) / self.res
+        """Object frame → grid coordinates, from float32 points as dex-net's ``transform_pt_obj_to_grid`` takes them
+        (its ``PointCloud(x.astype(np.float32))``): the rounding makes values along a line through a flat face
+        slightly non-linear, which decides whether dex-net's zero-crossing fit accepts a contact."""
+        return (np.asarray(p, np.float32).astype(np.float64) - self.origin) / self.res
 
     def to_obj(self, g: np.ndarray) -> np.ndarray:
-        return np.asarray(g, float) * self.res + self.origin
+        """Grid → object frame, from float32 coordinates as dex-net's ``transform_pt_grid_to_obj``."""
+        return np.asarray(g, np.float32).astype(np.float64) * self.res + self.origin
 
     def at(self, g: np.ndarray) -> np.ndarray:
         """(...,) trilinear value at grid coordinates g (..., 3), as dex-net's ``Sdf3D._signed_distance``; outside
@@ -396,13 +400,16 @@ def _find_contact(sdf: SdfGrid, line: np.ndarray, vals: np.ndarray) -> tuple[np.
             zc = _zero_crossing(line[i - 1], vals[i - 1], line[i], vals[i], line[i + 1], vals[i + 1])
             found = zc is not None and not (abs(vals[i + 1]) < abs(vals[i]))
         if found:
-            if abs(sdf.at(zc)) >= sdf.surface_thresh:  # Contact3D finds no normal off the surface: no contact
+            point = sdf.to_obj(zc)  # dex-net's Contact3D gets the point in the object frame, then back to the grid
+            g = sdf.to_grid(point)
+            if abs(sdf.at(g)) >= sdf.surface_thresh:  # Contact3D finds no normal off the surface: no contact
                 return None
-            n = _surface_normal(sdf, zc)
+            n = _surface_normal(sdf, g)
             d = line[-1] - line[0]
             if np.dot(d, n) > 0:
                 n = -n
-            return sdf.to_obj(zc), n / np.linalg.norm(n)
+            n = np.asarray(n, np.float32).astype(np.float64)
+            return point, n / np.linalg.norm(n)
     return None
 
 
