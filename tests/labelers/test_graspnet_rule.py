@@ -97,3 +97,33 @@ def test_table_lattice_and_voxels():
     pts = np.array([[0.0, 0, 0], [0.001, 0, 0], [0.02, 0, 0]])
     v = gr.voxel_down_sample(pts, 0.008)
     assert len(v) == 2 and np.any(np.all(np.isclose(v, [0.0005, 0, 0]), axis=1))
+
+
+def test_force_closure_rule_in_the_labels_spec():
+    from graspfactory.factory.core.errors import Ctx, SpecError
+    from graspfactory.labelers.spec import parse_labels
+
+    s = parse_labels({"grasps": {"force_closure": {"rule": "graspnet"}}}, Ctx())
+    assert s.grasps.force_closure.rule == "graspnet" and s.grasps.force_closure.to_dict()["rule"] == "graspnet"
+    assert parse_labels(s.to_dict(), Ctx()) == s
+    d = parse_labels({"grasps": {}}, Ctx()).grasps.force_closure
+    assert d.rule == "pad_lines" and "rule" not in d.to_dict()  # the default keeps older specs' hashes
+    with pytest.raises(SpecError, match="pad_lines"):
+        parse_labels({"grasps": {"force_closure": {"rule": "dexnet"}}}, Ctx())
+
+
+def test_labels_with_graspnets_rule_on_a_box():
+    """Top-down grasps across a 4 cm box labelled by GraspNet's rule: the fingertip line meets two faces square on
+    (μ* = 0 → stored 0.2) when the closing axis is a face normal, tan 30° (→ 0.6) when turned 30°."""
+    from graspfactory.factory.testing.labelers import make_record
+
+    a = box_asset((B, B, B), friction=1.0)
+    st = make_state([(a, resting(a, C, C))])
+    g = preset("graspnet")
+    P = np.array([[C, C, 0.03], [C, C, 0.03]])
+    R = np.stack([TOP_DOWN, _rot_z(np.deg2rad(30)) @ TOP_DOWN])
+    contacts = np.full((2, 2, 3), np.nan)
+    mu = gr.graspnet_min_friction(make_record(st, cloud_points=100).scene, g, P, R, np.array([B, 0.05]), contacts,
+                                  np.array([0, 0]))
+    assert mu[0] == pytest.approx(0.0, abs=1e-3) and mu[1] == pytest.approx(np.tan(np.deg2rad(30)), abs=0.02)
+    assert gr.graspnet_min_friction(st, g, P[:1], R[:1], np.array([B]), contacts[:1], np.array([-1]))[0] == np.inf
