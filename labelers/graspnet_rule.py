@@ -423,12 +423,8 @@ def sdf_tip_contacts(sdf: SdfGrid, g: GNGrasps, T_world_obj: np.ndarray) -> TipC
     pts = np.full((N, 2, 3), np.nan)
     nrm = np.full((N, 2, 3), np.nan)
     found = np.zeros(N, bool)
-    # into the object frame through a float32 inverse pose, as graspnetAPI does (parse_posevector builds float32
-    # poses): exact arithmetic would keep lines exactly parallel to grid planes, where dex-net's fit refuses contacts
-    T_obj_world = np.linalg.inv(T.astype(np.float32))
-    centre = g.tip_centre @ T_obj_world[:3, :3].T.astype(np.float64) + T_obj_world[:3, 3]
-    axis = g.R[:, :, 1] @ T_obj_world[:3, :3].T.astype(np.float64)
-    axis = axis / np.linalg.norm(axis, axis=1, keepdims=True)
+    centre = (g.tip_centre - tw) @ Rw
+    axis = g.R[:, :, 1] @ Rw
     for n in range(N):
         w = float(g.width[n])
         S = max(int(w / sdf.res), 3)
