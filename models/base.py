@@ -104,6 +104,10 @@ class Predictions:
     #: how the predictions were made: the precision plan (``models.precision.PrecisionPlan.provenance()``:
     #: requested, precision, device_type, channels_last, reason, cpu, cpu_flags); empty when not recorded
     provenance: dict[str, Any] = field(default_factory=dict)
+    #: summaries of the predictions against the observation, computed by the common predict path
+    #: (``models.precision.predict``): ``"between_fingers"`` = ``models.closing.ClosingStats.to_dict()`` (how many
+    #: grasp proposals hold any observed object point between the fingers); empty when not computed
+    stats: dict[str, Any] = field(default_factory=dict)
 
 
 @runtime_checkable

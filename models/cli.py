@@ -131,7 +131,8 @@ def predictions_to_dict(pred: Any) -> dict[str, Any]:
         return [{k: np.asarray(v[i]).tolist() for k, v in cols.items()} for i in range(len(t))]
 
     return {"grasps": table(pred.grasps), "suction": table(pred.suction), "rectangles": table(pred.rectangles),
-            "chosen_effector": pred.chosen_effector, "provenance": dict(pred.provenance)}
+            "chosen_effector": pred.chosen_effector, "provenance": dict(pred.provenance),
+            "stats": dict(getattr(pred, "stats", {}))}
 
 
 def _model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
@@ -165,7 +166,10 @@ def cmd_predict(args: argparse.Namespace) -> int:
         record = ds[args.scene]
         if not 0 <= args.view < record.views.num_views:
             raise IndexError(f"--view {args.view} out of range: the scene has {record.views.num_views} views")
-        pred = predict(model, Observation.from_record(record, view=args.view), getattr(args, "precision", "auto"))
+        from graspfactory.models.closing import dataset_gripper
+
+        pred = predict(model, Observation.from_record(record, view=args.view), getattr(args, "precision", "auto"),
+                       stats=True, gripper=dataset_gripper(ds))
         if args.png:
             render_png(record, args.view, pred, Path(args.png), title=f"{ck['model_name']} scene {args.scene}")
     except (CheckpointError, *USER_ERRORS) as e:
@@ -180,6 +184,11 @@ def cmd_predict(args: argparse.Namespace) -> int:
     if prov:
         print(f"precision {prov.get('precision')} (requested {prov.get('requested')}"
               + (", channels_last" if prov.get("channels_last") else "") + f"): {prov.get('reason', '')}")
+    bf = pred.stats.get("between_fingers") if hasattr(pred, "stats") else None
+    if bf and bf["proposals"]:
+        print(f"between the fingers: {bf['closing']} of {bf['proposals']} grasps ({100 * bf['share']:.0f}%) hold an "
+              f"observed object point ({bf['source']}, {bf['gripper']} hand, >= {bf['min_points']} points); the "
+              f"top-scored one {'does' if bf['top'] else 'does NOT (it closes on air)'}")
     if len(g):
         print(f"{'#':>3} {'x':>8} {'y':>8} {'z':>8} {'approach':>24} {'width':>7} {'score':>7}")
         from graspfactory.factory.core.frames import quat_to_matrix

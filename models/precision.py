@@ -347,12 +347,26 @@ def _takes_precision(model: Any) -> bool:
         return False
 
 
-def predict(model: Any, obs: Any, precision: str | None = "auto") -> Any:
+def predict(model: Any, obs: Any, precision: str | None = "auto", *, stats: bool = False, gripper: Any = None) -> Any:
     """``model.predict(obs)`` in ``precision`` (see module doc), the plan recorded in ``provenance``.
 
     A model whose ``predict`` takes no ``precision`` (an analytic baseline, a third-party model) runs as it is,
     recorded as fp32; asking such a model for bf16 / fp16 explicitly raises ``ValueError``.
+
+    ``stats``: also record in ``Predictions.stats["between_fingers"]`` what share of the grasp proposals hold any
+    observed object point between the fingers of ``gripper`` (a ``labelers.gripper.GripperSpec``, default the
+    Franka hand; :func:`graspfactory.models.closing.with_closing_stats`). The CLI's ``predict`` and the benchmark
+    evaluators ask for it; timing loops leave it off (it is not part of a model's latency).
     """
+    pred = _predict(model, obs, precision)
+    if stats:
+        from graspfactory.models.closing import with_closing_stats
+
+        pred = with_closing_stats(pred, obs, gripper)
+    return pred
+
+
+def _predict(model: Any, obs: Any, precision: str | None) -> Any:
     if _takes_precision(model):
         return model.predict(obs, precision=precision)
     req = "auto" if precision is None else str(precision).lower()

@@ -47,14 +47,16 @@ def observation(record: SceneRecord, view: int, cloud: str = "fused") -> Observa
 def predict(model: Any, obs: Observation, truth: SceneRecord | None, gripper: GripperSpec,
             physics: Any = None, precision: str = "auto") -> Predictions:
     """``model.predict(obs)`` in ``precision`` (``models.precision``: fp32 for models without a reduced-precision
-    path), first handing the true scene to a model with ``uses_ground_truth`` (the oracle)."""
+    path), first handing the true scene to a model with ``uses_ground_truth`` (the oracle). The predictions carry
+    ``stats["between_fingers"]``: the share of grasp proposals with an observed object point between the fingers of
+    ``gripper`` (``models.closing``)."""
     from graspfactory.models.precision import predict as predict_in
 
     if getattr(model, "uses_ground_truth", False):
         if truth is None:
             raise ValueError(f"model {getattr(model, 'name', model)!r} needs the true scene, and none is available")
         model.observe_truth(truth, gripper, physics)
-    return predict_in(model, obs, precision)
+    return predict_in(model, obs, precision, stats=True, gripper=gripper)
 
 
 def scene_split(record: SceneRecord) -> str:

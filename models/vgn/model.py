@@ -59,6 +59,10 @@ class VGNConfig(ModelConfig):
     augment_shift: int = 3  #: random vertical offsets in [−n, n] voxels (train)
     # --- loss
     width_weight: float = 0.01  #: weight of the width MSE (voxel units), as in VGN's training script
+    #: negatives per sample at voxels of clear air (observed, tsdf >= 0.98: at least the truncation in front of every
+    #: observed surface) near the scene (within the ``surface`` mask's reach): a grasp centred there closes on nothing.
+    #: Without them no loss term ever reads the quality there and decoding ranks untrained outputs (issue 30)
+    air_negatives: int = 16
     # --- inference
     smooth_sigma: float = 1.0  #: Gaussian smoothing of quality (voxels)
     quality_threshold: float = 0.9  #: ε
@@ -66,6 +70,10 @@ class VGNConfig(ModelConfig):
     min_width: float = 0.01  #: m; VGN keeps widths in [1.33, 9.33] voxels of 7.5 mm
     max_width: float = 0.07  #: m
     mask: str = "surface"  #: "surface" (grasp centres near the observed surface) or "vgn"
+    #: m, ``mask="surface"``: farthest a grasp centre may lie in front of the observed surface. The labels' centres
+    #: lie at most tip_offset + 5 mm (1.4 cm, Franka) in front of the surface point they were sampled from
+    #: (``labelers.samplers``: fingertips 5 mm short of the point at the least); farther out the pads close on air
+    reach_out: float = 0.015
     min_height: float = 0.0  #: m, world z; voxel centres below (inside the table, top at z = 0) are masked
     max_predictions: int = 64
 
@@ -73,7 +81,7 @@ class VGNConfig(ModelConfig):
 PRESETS = {
     "full": VGNConfig(),
     "lite": VGNConfig(encoder_channels=(8, 16, 32), decoder_channels=(32, 16, 8), max_grasps=48,
-                      quality_threshold=0.5),
+                      quality_threshold=0.5, air_negatives=8),
     "repo": VGNConfig(decoder_kernels=(3, 3, 5), head_kernel=5, upsample="nearest"),
 }
 
@@ -162,6 +170,10 @@ class VGN(FastInference, nn.Module):
             raise ValueError(f"VGNConfig.upsample must be 'trilinear' or 'nearest', got {c.upsample!r}")
         if c.mask not in ("surface", "vgn"):
             raise ValueError(f"VGNConfig.mask must be 'surface' or 'vgn', got {c.mask!r}")
+        if not 0 <= c.air_negatives < c.max_grasps:
+            raise ValueError(f"VGNConfig.air_negatives must be in [0, max_grasps = {c.max_grasps}), got {c.air_negatives}")
+        if not c.reach_out > 0:
+            raise ValueError(f"VGNConfig.reach_out must be > 0 m, got {c.reach_out}")
         self.config = c
         enc, cin = [], 1
         for ch, k in zip(c.encoder_channels, c.encoder_kernels, strict=True):
@@ -264,11 +276,12 @@ class VGN(FastInference, nn.Module):
         rows = rows[np.sort(first)]
         pos_rows, neg_rows = rows[label[rows]], rows[~label[rows]]
         M = c.max_grasps
+        M_lab = M - c.air_negatives  # label slots; the rest hold air negatives
         if c.balance and len(pos_rows):
             neg_rows = neg_rows[: len(pos_rows)]
         chosen = np.concatenate([pos_rows, neg_rows])
-        if len(chosen) > M:
-            chosen = rng.choice(chosen, size=M, replace=False) if train else chosen[:M]
+        if len(chosen) > M_lab:
+            chosen = rng.choice(chosen, size=M_lab, replace=False) if train else chosen[:M_lab]
         n = len(chosen)
         out_idx = np.zeros((M, 3), np.int64)
         out_q = np.tile(np.array([0, 0, 0, 1], np.float32), (M, 1))
@@ -281,6 +294,10 @@ class VGN(FastInference, nn.Module):
             out_w[:n] = np.asarray(g.width, np.float64)[chosen] / vs
             out_l[:n] = label[chosen]
             valid[:n] = 1.0
+        air = air_voxels(x, vs, c, exclude=ijk[rows], rng=rng, count=min(c.air_negatives, M - n))
+        if len(air):
+            out_idx[n:n + len(air)] = air
+            valid[n:n + len(air)] = 1.0  # label 0; orientation and width unsupervised (label-gated in the loss)
         return {"tsdf": x[None].astype(np.float32), "index": out_idx, "quat": out_q, "width": out_w,
                 "label": out_l, "valid": valid}
 
@@ -353,8 +370,8 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     """VGN post-processing → grasps in the project frame, world coordinates, sorted by score.
 
     quality (R, R, R) in [0, 1]; rotation (4, R, R, R) quaternions xyzw; width (R, R, R) voxels.
-    Steps: Gaussian smoothing (σ = ``smooth_sigma``), distance mask, width range, threshold ε,
-    max-filter NMS (``nms_size``), voxel centre → world.
+    Steps: Gaussian smoothing (σ = ``smooth_sigma``), the centre mask (:func:`grasp_centre_mask`), width range,
+    threshold ε, max-filter NMS (``nms_size``), voxel centre → world.
     """
     from scipy import ndimage
 
@@ -362,15 +379,7 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     vs = float(grid.voxel_size)
     q = ndimage.gaussian_filter(quality.astype(np.float64), sigma=c.smooth_sigma, mode="nearest") \
         if c.smooth_sigma > 0 else quality.astype(np.float64)
-    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
-    if c.mask == "vgn":
-        enc = np.where(w > 0, (t + 1.0) / 2.0, 0.0)
-        outside, inside = enc > 0.5, (enc > 1e-3) & (enc < 0.5)
-        keep = ndimage.binary_dilation(outside, iterations=2, mask=~inside)
-    else:
-        surface = (w > 0) & (np.abs(t) < 0.5)
-        it = max(1, math.ceil(c.max_width / 2.0 / vs))
-        keep = ndimage.binary_dilation(surface, iterations=it) if surface.any() else surface
+    keep = grasp_centre_mask(grid, c)
     R = q.shape[-1]
     z = np.asarray(grid.origin)[2] + (np.arange(R) + 0.5) * vs
     keep = keep & (z >= c.min_height)[None, None, :]
@@ -388,6 +397,64 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     position = np.asarray(grid.origin) + (ijk + 0.5) * vs
     quat = canonical_quat(rotation[(slice(None),) + tuple(ijk.T)].T.astype(np.float64))
     return GraspPredictions(position=position, quat_xyzw=quat, width=width[tuple(ijk.T)] * vs, score=score)
+
+
+def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
+    """(R, R, R) bool: the voxels decoding may place a grasp centre in.
+
+    ``mask="surface"`` (our centre convention): within ``max_width / 2`` of the observed surface band (|tsdf| < 0.5),
+    and not in observed free space more than ``reach_out`` in front of every surface (``tsdf · truncation >
+    reach_out``) — the air above and beside the objects, where no label's centre lies and a grasp closes on nothing.
+    Unobserved voxels behind or under surfaces (the objects' insides) stay in.
+
+    ``mask="vgn"``: the paper's rule on the paper's input (``factory.fusion.vgn_input``: 0 beyond the truncation):
+    the dilation by 2 voxels of the band in front of the surface (0.5 < enc), blocked by the band behind it. It
+    places VGN's TCP — the finger roots, ``root_to_centre`` (4.1 cm, Franka) behind our centre — so on our labels it
+    keeps centres in front of the surface, where they close on air; kept for comparison only.
+    """
+    from scipy import ndimage
+
+    c = config
+    vs = float(grid.voxel_size)
+    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
+    if c.mask == "vgn":
+        from graspfactory.factory.fusion import vgn_input
+
+        enc = vgn_input(grid)
+        outside, inside = enc > 0.5, (enc > 1e-3) & (enc < 0.5)
+        return ndimage.binary_dilation(outside, iterations=2, mask=~inside)
+    surface = (w > 0) & (np.abs(t) < 0.5)
+    if not surface.any():
+        return surface
+    it = max(1, math.ceil(c.max_width / 2.0 / vs))
+    near = ndimage.binary_dilation(surface, iterations=it)
+    trunc = float(grid.truncation) if grid.truncation > 0 else 4.0 * vs
+    return near & ~((w > 0) & (t * trunc > c.reach_out))
+
+
+def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: np.ndarray, rng: np.random.Generator,
+               count: int) -> np.ndarray:
+    """(≤ count, 3) int64 voxel indices of clear air near the scene in an encoded grid ``x`` (:func:`encode_tsdf`,
+    (R, R, R)): observed with tsdf >= 0.98 (enc >= 0.99: at least the truncation in front of every observed surface),
+    within ``max_width / 2`` of the surface band (where ``mask="surface"`` reaches), not a voxel of ``exclude``
+    ((K, 3) labelled voxels), drawn without replacement by ``rng``. Empty when ``count`` is 0 or there is none."""
+    if count <= 0:
+        return np.zeros((0, 3), np.int64)
+    from scipy import ndimage
+
+    surface = (x > 0.25) & (x < 0.75)  # |tsdf| < 0.5, observed
+    if not surface.any():
+        return np.zeros((0, 3), np.int64)
+    it = max(1, math.ceil(config.max_width / 2.0 / voxel_size))
+    cand = (x >= 0.99) & ndimage.binary_dilation(surface, iterations=it)
+    ex = np.asarray(exclude, np.int64).reshape(-1, 3)
+    if len(ex):
+        cand[tuple(ex.T)] = False
+    flat = np.flatnonzero(cand)
+    if len(flat) == 0:
+        return np.zeros((0, 3), np.int64)
+    pick = rng.choice(flat, size=min(count, len(flat)), replace=False)
+    return np.stack(np.unravel_index(np.sort(pick), x.shape), axis=1).astype(np.int64)
 
 
 def build_vgn(config: str | dict | VGNConfig = "lite") -> VGN:

@@ -57,7 +57,7 @@ def test_symmetric_quaternion_is_180_about_approach():
 
 
 def test_sample_targets_and_augmentation_line_up(box_record):
-    m = build_vgn("lite")
+    m = build_vgn({"preset": "lite", "air_negatives": 0})
     g = box_record.labels.grasps
     plain = m.make_sample(box_record, sample_rng(0, 0, 0), train=False)
     assert plain["tsdf"].shape == (1, 32, 32, 32) and plain["tsdf"].dtype == np.float32
