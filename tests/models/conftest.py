@@ -158,3 +158,23 @@ def round_trip(tmp_path):
         m2.load_state_dict(ck["state"])
         return m2
     return go
+
+
+def _between_fingers(pred, record, view: int = 0):
+    """(observed, true) ``models.closing.ClosingStats`` of ``pred.grasps`` on ``record``: against what its observation
+    saw (the stats ``models.precision.predict(..., stats=True)`` attaches) and against the true object surfaces."""
+    from graspfactory.models.base import Observation
+    from graspfactory.models.closing import closing_stats, observed_points, true_points, with_closing_stats
+
+    obs = Observation.from_record(record, view)
+    seen = with_closing_stats(pred, obs).stats["between_fingers"]
+    pts, src = observed_points(obs)
+    observed = closing_stats(pred.grasps, pts, source=src)
+    assert observed.to_dict() == seen  # one check, whichever way it is called
+    return observed, closing_stats(pred.grasps, true_points(record.scene), source="true")
+
+
+@pytest.fixture
+def between_fingers():
+    """``between_fingers(pred, record) -> (observed, true)`` ClosingStats (see :func:`_between_fingers`)."""
+    return _between_fingers

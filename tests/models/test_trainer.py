@@ -182,8 +182,13 @@ def test_cli_models_train_predict(tiny_store, tmp_path, capsys):
     png = tmp_path / "p.png"
     assert main(["predict", run, "--data", tiny_store, "--scene", "1", "--png", str(png), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == {"grasps", "suction", "rectangles", "chosen_effector", "provenance"} and png.stat().st_size > 0
+    assert set(data) == {"grasps", "suction", "rectangles", "chosen_effector", "provenance", "stats"}
+    assert png.stat().st_size > 0
     assert data["provenance"]["precision"] in ("fp32", "bf16") and data["provenance"]["requested"] == "auto"
+    bf = data["stats"]["between_fingers"]  # the share of proposals that hold an observed object point
+    assert bf["proposals"] == len(data["grasps"]) and bf["gripper"] == "franka" and 0.0 <= bf["share"] <= 1.0
+    assert main(["predict", "antipodal", "--data", tiny_store, "--scene", "1"]) == 0
+    assert "between the fingers:" in capsys.readouterr().out
     assert main(["predict", run, "--data", tiny_store, "--scene", "1", "--precision", "fp32"]) == 0
     assert "precision fp32 (requested fp32" in capsys.readouterr().out
     # bad input: one line on stderr, exit code 2

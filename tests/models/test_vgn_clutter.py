@@ -1,0 +1,169 @@
+"""Issue 30 kept fixed: a briefly trained VGN grasps boxes, it does not close on air.
+
+Scenes are boxes made in code (``factory.testing.scenes.BoxSpec``) resting on the table, observed the way the
+clutter-removal evaluator observes (MuJoCo depth of the spec's cameras fused into a TSDF,
+``benchmarks.evaluators.clutter_removal.observe``) and labelled analytically (``box_face_grasps``: top-down grasps
+1 cm below the top across the narrower side; negatives in the air above, beside and too wide). VGN trains on them
+with the one trainer; on unseen box scenes its top-ranked grasp centres must lie between two opposite faces of a box
+with both pads clear of it (the pads straddle the box), and in clutter removal it must beat ``random``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from graspfactory.factory.core.frames import quat_to_matrix
+from graspfactory.factory.core.payloads import LabelSet, SceneState
+from graspfactory.factory.testing.scenes import BoxSpec, box_face_grasps, box_spec_asset
+from graspfactory.labelers.gripper import preset
+from graspfactory.models.closing import points_between_fingers, true_points
+
+SPEC = """
+version: 1
+name: vgn-boxes
+seed: 0
+scenes: 1
+workspace: {size: [0.3, 0.3, 0.3], table_size: [0.6, 0.6], below_table: 0.05}
+objects:
+  sources:
+    - {type: primitives, set: random, shapes: [box], count: 4, seed: 0}
+  count: 2
+  size: {uniform: [0.04, 0.06]}
+  density: 500.0
+  friction: 1.0
+  split: all
+  decomposition: {method: convex_hull}
+layout:
+  type: pile
+  drop_area: [0.1, 0.1]
+  drop_height: 0.15
+  settle: {lin_tol: 0.005, ang_tol: 0.05, max_steps: 2000, timestep: 0.002}
+camera:
+  width: 160
+  height: 120
+  fx: 135.0
+  fy: 135.0
+  views: 2
+  placement: {type: cap, radius: 0.6, theta: {uniform: [0.0, 0.6]}, phi: {uniform: [0.0, 6.2832]}}
+  noise: none
+  renderer: mujoco
+tsdf: {resolution: 32, truncation_voxels: 4}
+cloud: {view_voxel: 0.005, fused_voxel: 0.004, normal_radius: 0.01, max_points: 4096}
+gripper: franka
+labels:
+  grasps:
+    sampler: {type: surface_normal, points: 20, yaws: 6}
+    physics: {lift: 0.1, shake: false}
+"""
+
+GRIPPER = preset("franka")
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory):
+    from graspfactory.factory.spec import load_spec
+
+    p = tmp_path_factory.mktemp("spec") / "vgn-boxes.yaml"
+    p.write_text(SPEC)
+    return load_spec(p)
+
+
+def box_scene(rng: np.random.Generator, n: int) -> tuple[BoxSpec, ...]:
+    """``n`` boxes (3.5–5.5 cm across, 3–6 cm tall, any yaw) in separate slots around the workspace centre."""
+    slots = rng.permutation([(0.11, 0.11), (0.19, 0.11), (0.11, 0.19), (0.19, 0.19)])[:n]
+    return tuple(BoxSpec(size=(float(rng.uniform(0.035, 0.055)), float(rng.uniform(0.035, 0.055)),
+                               float(rng.uniform(0.03, 0.06))),
+                         center_xy=(float(x + rng.uniform(-0.01, 0.01)), float(y + rng.uniform(-0.01, 0.01))),
+                         yaw=float(rng.uniform(-np.pi, np.pi))) for x, y in slots)
+
+
+def box_state(boxes: tuple[BoxSpec, ...]) -> SceneState:
+    return SceneState(assets=tuple(dataclasses.replace(box_spec_asset(b), friction=1.0) for b in boxes),
+                      T_world_obj=np.array([b.T_world_obj for b in boxes]).reshape(-1, 4, 4),
+                      workspace_min=np.array([0.0, 0.0, -0.05]), workspace_max=np.array([0.3, 0.3, 0.25]),
+                      table_size=np.array([0.6, 0.6]))
+
+
+def observed_record(spec, boxes: tuple[BoxSpec, ...], seed: int, index: int = 0):
+    """The boxes observed as clutter removal observes them, with analytic top-down labels."""
+    from graspfactory.benchmarks.evaluators.clutter_removal import observe
+
+    rec = observe(spec, box_state(boxes), np.random.default_rng(seed), index=index, seed=seed)
+    return dataclasses.replace(rec, labels=LabelSet(grasps=box_face_grasps(boxes, side=False)))
+
+
+def straddles(boxes: tuple[BoxSpec, ...], position: np.ndarray, R: np.ndarray, max_opening: float = 0.08) -> bool:
+    """The grasp's centre lies between two opposite faces of some box (along the closing axis), both open pads are
+    clear of that box, and the pads' region holds its surface (``models.closing`` on the true box surface)."""
+    for b in boxes:
+        T = b.T_world_obj
+        p = T[:3, :3].T @ (np.asarray(position, float) - T[:3, 3])
+        x = T[:3, :3].T @ np.asarray(R, float)[:, 0]
+        h = float(np.abs(x) @ b.half)  # the box's half extent along the closing axis
+        s = abs(float(p @ x))  # the centre's offset from the box centre along it
+        if s <= h and s + h <= max_opening / 2:
+            n = points_between_fingers(true_points(box_state((b,))), position[None], R[None], GRIPPER)[0]
+            if n > 0:
+                return True
+    return False
+
+
+def _train(spec, tmp_path, steps: int, scenes: int, **over):
+    from graspfactory.models.trainer import load_model, train
+
+    rng = np.random.default_rng(0)
+    recs = [observed_record(spec, box_scene(rng, int(rng.integers(1, 3))), seed=i, index=i) for i in range(scenes)]
+    train("vgn", recs, tmp_path / "run", config="lite", steps=steps, progress=False,
+          overrides={"train.batch_size": 4, "train.lr": 3e-3, **over})
+    return load_model(tmp_path / "run")[0]
+
+
+def _top_straddle(model, spec, scenes: int, seed: int) -> list[tuple[bool, float]]:
+    """Per unseen scene: (the top-ranked grasp straddles a box, share of the top 3 that do)."""
+    from graspfactory.models.base import Observation
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(scenes):
+        boxes = box_scene(rng, 2)
+        rec = observed_record(spec, boxes, seed=1000 + i)
+        g = model.predict(Observation.from_record(rec)).grasps
+        if not len(g):
+            out.append((False, 0.0))
+            continue
+        R = quat_to_matrix(g.quat_xyzw)
+        ok = [straddles(boxes, g.position[k], R[k]) for k in range(min(3, len(g)))]
+        out.append((ok[0], float(np.mean(ok))))
+    return out
+
+
+def test_straddle_helper_knows_a_box_grasp_from_air():
+    b = BoxSpec(size=(0.04, 0.05, 0.05), center_xy=(0.15, 0.15), yaw=0.3)
+    g = box_face_grasps((b,), side=False)
+    R = quat_to_matrix(g.quat_xyzw)
+    got = [straddles((b,), g.position[k], R[k]) for k in range(len(g))]
+    assert got == list(np.asarray(g.success, bool))  # the positives straddle; air above / beside / table do not
+
+
+@pytest.mark.slow
+def test_briefly_trained_vgn_grasps_boxes_and_beats_random_at_clutter_removal(spec, tmp_path):
+    from graspfactory.benchmarks.evaluators.clutter_removal import ClutterRemovalParams, RoundSetup, clutter_round, \
+        physics_of
+    from graspfactory.models.registry import build_model
+
+    model = _train(spec, tmp_path, steps=200, scenes=16)
+    res = _top_straddle(model, spec, scenes=4, seed=7)
+    assert all(top for top, _ in res), res
+    assert np.mean([share for _, share in res]) >= 2 / 3, res
+    removed = {}
+    for name, m in (("vgn", model), ("random", build_model("random"))):
+        setup = RoundSetup(spec=spec, library=None, model=m, gripper=GRIPPER, physics=physics_of(spec),
+                           params=ClutterRemovalParams(objects=2), seed=0)
+        rng = np.random.default_rng(3)
+        rows = [clutter_round(setup, box_state(box_scene(rng, 2)), np.random.default_rng(r), r)[1] for r in range(3)]
+        removed[name] = sum(r["removed"] for r in rows)
+    assert removed["vgn"] > removed["random"], removed
+    assert removed["vgn"] >= 3, removed  # of 6 boxes in 3 rounds
