@@ -76,7 +76,10 @@ def analyse(model: Any, records: list[Any], gripper: Any, top: int = 10) -> dict
     out: dict[str, Any] = {}
     lab_pos, lab_neg, q_sum, q_cnt = [], [], np.zeros(len(BINS)), np.zeros(len(BINS))
     per_mask: dict[str, dict[str, list]] = {}
-    masks = {"surface": model.config, "vgn": model.config.replace(mask="vgn")}
+    # the decoding as configured, the paper's mask, and the ranking alone (no threshold: the grasp clutter removal
+    # would execute first whatever the threshold, its top-scored one)
+    masks = {"surface": model.config, "vgn": model.config.replace(mask="vgn"),
+             "surface_ranked": model.config.replace(quality_threshold=0.0)}
     for rec in records:
         g = rec.labels.grasps
         sd_l = signed_distance(rec.tsdf, g.position)

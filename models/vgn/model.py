@@ -13,10 +13,15 @@ trained on graspfactory labels, so it predicts **the project grasp frame directl
 ``factory.converters`` are already in our frame; ``factory.converters.frames.ours_to_vgn`` maps
 predictions back to VGN's TCP convention.
 
-Because our grasp centre lies between the pads (often inside the object's extent), VGN's mask
-"near observed free space and not inside" would remove true grasp centres; the default mask
-(``mask="surface"``) keeps voxels within half the maximum opening of the observed surface band.
-``mask="vgn"`` reproduces the paper's mask on VGN-convention inputs.
+Where grasp centres may be (issue 30). Our grasp centre lies between the pads, usually inside the object's extent;
+the labels' centres lie from ``tip_offset`` + 5 mm (1.4 cm, Franka) in front of the surface point they were sampled
+on to 4.6 cm behind it. VGN's mask ("near observed free space and not inside", ``mask="vgn"``) is written for its TCP
+at the finger roots, 4.1 cm behind our centre: on our labels it keeps the air in front of surfaces. The default
+``mask="surface"`` (:func:`grasp_centre_mask`) keeps voxels within half the maximum opening of the observed surface
+band but none more than ``reach_out`` (1.5 cm) in front of the observed surface; and training adds
+``air_negatives`` per sample, voxels of clear air near the scene labelled 0, so the quality there is learned rather
+than whatever an untrained output happens to be. Before both, a trained VGN ranked the air 2–4 cm above the pile
+highest and every clutter-removal attempt closed on nothing (``docs/MODELS.md``).
 
 Input encoding (VGN's grid convention): ``(tsdf + 1) / 2`` where observed (weight > 0), 0 where
 never observed: values in [0, 1], 0.5 at the surface.

@@ -123,13 +123,18 @@ def test_every_parameter_gets_a_gradient(no_gradient):
     assert not no_gradient(sg.build_sgsin(TINY), box_record(1024))
 
 
-def test_overfits_one_tiny_batch(overfit):
+def test_overfits_one_tiny_batch(overfit, between_fingers):
     torch.manual_seed(0)
     m = sg.build_sgsin(TINY)
-    batch = collate([m.make_sample(box_record(1024), np.random.default_rng(0), True)])
+    rec = box_record(1024)
+    batch = collate([m.make_sample(rec, np.random.default_rng(0), True)])
     assert batch["score_target"].gt(0).sum() > 0 and batch["view_target"].max() > 0.5
     first, last, _ = overfit(m, batch, steps=40, lr=3e-3)
     assert last < 0.1 * first, (first, last)
+    # trained, its grasp proposals close on the box, not on air (issue 30)
+    m.eval()
+    seen, true = between_fingers(m.predict(Observation.from_record(rec)), rec)
+    assert seen.proposals > 0 and seen.top and true.top and seen.share >= 0.8 and true.share >= 0.8, (seen, true)
 
 
 def test_predict_grasps_suction_and_choice():

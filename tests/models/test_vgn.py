@@ -129,14 +129,17 @@ def test_decode_respects_threshold_mask_and_width(three_box_record):
     decode(maps["quality"], maps["rotation"], maps["width"], rec.tsdf, vgn_mask)  # runs
 
 
-def test_overfits_one_batch_and_predicts(box_record, overfit):
+def test_overfits_one_batch_and_predicts(box_record, overfit, between_fingers):
     torch.manual_seed(0)
     m = build_vgn("lite")
     batch = collate([m.make_sample(box_record, sample_rng(0, 0, 0), train=False)])
     first, last, _ = overfit(m, batch, steps=250, lr=3e-3)
     assert last <= 0.1 * first, (first, last)
-    pred = m.predict(Observation.from_record(box_record)).grasps
+    full = m.predict(Observation.from_record(box_record))
+    pred = full.grasps
     assert len(pred) >= 1
+    seen, true = between_fingers(full, box_record)  # issue 30: its grasps close on the box, not on air
+    assert seen.top and true.top and seen.share >= 0.7 and true.share >= 0.7, (seen, true)  # measured 3 of 4
     lo, hi = box_record.scene.workspace_min, box_record.scene.workspace_max
     assert np.all((pred.position >= lo) & (pred.position <= hi))
     assert np.allclose(np.linalg.norm(pred.quat_xyzw, axis=1), 1, atol=1e-5) and np.all(pred.quat_xyzw[:, 3] >= 0)
@@ -162,3 +165,42 @@ def test_learns_to_find_grasps_on_unseen_scenes(tmp_path, unseen_hits):
     within 2 cm of a true positive grasp in at least half of them (measured 6/8). A few minutes on 1 core."""
     hits = unseen_hits("vgn", tmp_path / "run", steps=600)
     assert np.mean(hits) >= 0.5, hits
+
+
+def test_centre_mask_keeps_the_box_and_drops_the_air_above_it(box_record):
+    """The 5 × 3 × 6 cm box: centres inside it and just above its top stay; the air more than ``reach_out`` above
+    it goes (the old mask, ``reach_out`` beyond the truncation, kept it up to max_width / 2 past the surface band)."""
+    from graspfactory.models.vgn.model import grasp_centre_mask
+
+    g = box_record.tsdf
+    c = build_vgn("full").config
+    vs = g.voxel_size
+
+    def at(mask, p):
+        return bool(mask[tuple(np.floor((np.asarray(p) - g.origin) / vs).astype(int))])
+
+    new, old = grasp_centre_mask(g, c), grasp_centre_mask(g, c.replace(reach_out=1.0))
+    for p in ([0.15, 0.15, 0.05], [0.15, 0.15, 0.03], [0.15, 0.15, 0.065]):  # 1 and 3 cm inside, 5 mm above the top
+        assert at(new, p) and at(old, p), p
+    for p in ([0.15, 0.15, 0.085], [0.15, 0.15, 0.095]):  # 2.5 and 3.5 cm above the top: air
+        assert not at(new, p) and at(old, p), p
+    assert not at(new, [0.15 + 0.025 + 0.025, 0.15, 0.03])  # 2.5 cm beside its side face
+    vgn = grasp_centre_mask(g, c.replace(mask="vgn"))  # the paper's mask, for VGN's TCP: the air in front
+    assert at(vgn, [0.15, 0.15, 0.075]) and not at(vgn, [0.15, 0.15, 0.03])
+
+
+def test_air_negatives_are_clear_air_near_the_scene(box_record):
+    m = build_vgn("lite")
+    s = m.make_sample(box_record, sample_rng(0, 0, 0), train=True)
+    n_air = m.config.air_negatives
+    v = s["valid"] > 0
+    k = int(v.sum())
+    air = s["index"][k - n_air:k]
+    assert np.all(s["label"][k - n_air:k] == 0) and np.all(s["tsdf"][0][tuple(air.T)] >= 0.99)
+    assert len({tuple(a) for a in air}) == n_air  # distinct voxels, none of them a labelled one
+    assert not {tuple(a) for a in air} & {tuple(a) for a in s["index"][:k - n_air]}
+    # near the scene: within max_width / 2 (+ the band) of the box or table surface
+    centres = box_record.tsdf.origin + (air + 0.5) * box_record.tsdf.voxel_size
+    assert np.all(centres[:, 2] < 0.06 + 0.015 + 0.04 + 0.01)
+    with pytest.raises(ValueError, match="air_negatives"):
+        build_vgn({"preset": "lite", "air_negatives": 48})

@@ -72,12 +72,16 @@ def spec(tmp_path_factory):
 
 
 def box_scene(rng: np.random.Generator, n: int) -> tuple[BoxSpec, ...]:
-    """``n`` boxes (3.5–5.5 cm across, 3–6 cm tall, any yaw) in separate slots around the workspace centre."""
-    slots = rng.permutation([(0.11, 0.11), (0.19, 0.11), (0.11, 0.19), (0.19, 0.19)])[:n]
+    """``n`` boxes (3.5–5.5 cm across, 3–6 cm tall, any yaw) anywhere in the middle 16 cm of the table, their
+    centres at least 7.5 cm apart (no two touch)."""
+    centres: list[np.ndarray] = []
+    while len(centres) < n:
+        c = rng.uniform(0.07, 0.23, size=2)
+        if all(np.linalg.norm(c - o) >= 0.075 for o in centres):
+            centres.append(c)
     return tuple(BoxSpec(size=(float(rng.uniform(0.035, 0.055)), float(rng.uniform(0.035, 0.055)),
                                float(rng.uniform(0.03, 0.06))),
-                         center_xy=(float(x + rng.uniform(-0.01, 0.01)), float(y + rng.uniform(-0.01, 0.01))),
-                         yaw=float(rng.uniform(-np.pi, np.pi))) for x, y in slots)
+                         center_xy=(float(c[0]), float(c[1])), yaw=float(rng.uniform(-np.pi, np.pi))) for c in centres)
 
 
 def box_state(boxes: tuple[BoxSpec, ...]) -> SceneState:
@@ -87,12 +91,41 @@ def box_state(boxes: tuple[BoxSpec, ...]) -> SceneState:
                       table_size=np.array([0.6, 0.6]))
 
 
+def box_labels(boxes: tuple[BoxSpec, ...]):
+    """Analytic top-down labels of boxes (project grasp frame): positives on a 3 × 3 grid over the inner top face,
+    1 and 2 cm below it, closing across the narrower side; negatives in the air 2.5 and 4 cm above each positive
+    column, and 6 cm beside each box just above the table (``box_face_grasps``'s air and table negatives too)."""
+    from graspfactory.factory.core.frames import frame_from_axes
+    from graspfactory.factory.testing.scenes import grasp_table
+
+    rows = []
+    down = np.array([0.0, 0.0, -1.0])
+    for b in boxes:
+        T = b.T_world_obj
+        ex, ey = T[:3, 0], T[:3, 1]
+        a, w, c = b.size
+        closing, across, e_close, e_across = (ex, ey, a, w) if a <= w else (ey, ex, w, a)
+        R = frame_from_axes(down, closing)
+        for u in (-0.25, 0.0, 0.25):
+            for v in (-0.15, 0.0, 0.15):
+                top = np.array([*b.center_xy, c]) + u * e_across * across + v * e_close * closing
+                for dz in (0.01, 0.02):
+                    rows.append((top - [0, 0, min(dz, c / 2)], R, e_close, True))
+                for dz in (0.025, 0.04):
+                    rows.append((top + [0, 0, dz], R, 0.08, False))
+        rows.append((np.array([*b.center_xy, 0.02]) + 0.06 * across, R, 0.08, False))
+    g = grasp_table([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows], [r[3] for r in rows])
+    from graspfactory.factory.core.payloads import GraspTable
+
+    return GraspTable.concat([g, box_face_grasps(boxes, side=False)])
+
+
 def observed_record(spec, boxes: tuple[BoxSpec, ...], seed: int, index: int = 0):
-    """The boxes observed as clutter removal observes them, with analytic top-down labels."""
+    """The boxes observed as clutter removal observes them, with analytic top-down labels (:func:`box_labels`)."""
     from graspfactory.benchmarks.evaluators.clutter_removal import observe
 
     rec = observe(spec, box_state(boxes), np.random.default_rng(seed), index=index, seed=seed)
-    return dataclasses.replace(rec, labels=LabelSet(grasps=box_face_grasps(boxes, side=False)))
+    return dataclasses.replace(rec, labels=LabelSet(grasps=box_labels(boxes)))
 
 
 def straddles(boxes: tuple[BoxSpec, ...], position: np.ndarray, R: np.ndarray, max_opening: float = 0.08) -> bool:
@@ -115,9 +148,9 @@ def _train(spec, tmp_path, steps: int, scenes: int, **over):
     from graspfactory.models.trainer import load_model, train
 
     rng = np.random.default_rng(0)
-    recs = [observed_record(spec, box_scene(rng, int(rng.integers(1, 3))), seed=i, index=i) for i in range(scenes)]
+    recs = [observed_record(spec, box_scene(rng, int(rng.integers(1, 4))), seed=i, index=i) for i in range(scenes)]
     train("vgn", recs, tmp_path / "run", config="lite", steps=steps, progress=False,
-          overrides={"train.batch_size": 4, "train.lr": 3e-3, **over})
+          overrides={"train.batch_size": 4, **over})
     return load_model(tmp_path / "run")[0]
 
 
@@ -154,7 +187,7 @@ def test_briefly_trained_vgn_grasps_boxes_and_beats_random_at_clutter_removal(sp
         physics_of
     from graspfactory.models.registry import build_model
 
-    model = _train(spec, tmp_path, steps=200, scenes=16)
+    model = _train(spec, tmp_path, steps=300, scenes=24)
     res = _top_straddle(model, spec, scenes=4, seed=7)
     assert all(top for top, _ in res), res
     assert np.mean([share for _, share in res]) >= 2 / 3, res
