@@ -2,8 +2,9 @@
 """Issue 30's evidence: where a trained VGN puts its grasp centres, and whether they close on anything.
 
 Trains VGN (or reuses the run directories) in two variants on the first scenes of a dataset — ``before``: the
-decoding and training of issue 30's report (``air_negatives=0``, ``reach_out=1``: the ``surface`` mask keeps the air
-up to max_width / 2 beyond the surface band, no loss term ever reads the quality there) and ``after``: the shipped
+decoding and training of issue 30's report (``air_negatives=0``, ``reach_out=1``, ``min_between=0``: the
+``surface`` mask keeps the air up to max_width / 2 beyond the surface band, no loss term ever reads the quality
+there, no check of what lies between the fingers) and ``after``: the shipped
 defaults — then, on held-out scenes of the dataset, prints per variant and mask:
 
 * the labels' centres and the decoded centres by their signed distance to the observed surface (tsdf · truncation
@@ -13,7 +14,7 @@ defaults — then, on held-out scenes of the dataset, prints per variant and mas
   share of proposals with any object between the fingers, on the observation (``models.closing``, what
   ``predict`` reports) and on the true meshes;
 
-and optionally (``--rounds``) clutter removal (``benchmarks.evaluators.clutter_removal``) of each variant beside
+and optionally (``--rounds``; ``--threshold`` sets VGN's quality threshold there) clutter removal (``benchmarks.evaluators.clutter_removal``) of each variant beside
 ``random`` and ``antipodal``. Usage::
 
     python benchmarks/perf/vgn_air.py --spec scene_specs/vgn-pile.yaml --data pile.zarr --train 0-31 \
@@ -32,13 +33,17 @@ from typing import Any
 import numpy as np
 
 BINS = (-np.inf, -0.02, -0.01, 0.0, 0.01, 0.015, 0.02, 0.03, np.inf)
-VARIANTS = {"before": {"air_negatives": 0, "reach_out": 1.0}, "after": {}}
+VARIANTS = {"before": {"air_negatives": 0, "reach_out": 1.0}, "after": {}}  #: training overrides
+DECODE = {"before": {"min_between": 0}, "after": {}}  #: decoding overrides of the loaded model
 
 
 def _indices(text: str) -> list[int]:
-    from graspfactory.models.cli import parse_indices
-
-    return parse_indices(text) or []
+    """``"0-31"`` or ``"0,3,5"`` → scene indices."""
+    out: list[int] = []
+    for part in text.split(","):
+        a, sep, b = part.partition("-")
+        out.extend(range(int(a), int(b) + 1) if sep else [int(a)])
+    return out
 
 
 def signed_distance(grid: Any, p: np.ndarray) -> np.ndarray:
@@ -175,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=0)
     ap.add_argument("--objects", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threshold", type=float, default=None, help="VGN quality_threshold for clutter removal")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
 
@@ -195,17 +201,16 @@ def main(argv: list[str] | None = None) -> int:
         res = train("vgn", a.data, run, config=a.config, steps=a.steps, progress=False, indices=_indices(a.train),
                     overrides={**VARIANTS[v], "train.batch_size": a.batch})
         m, _ = load_model(run)
+        m.config = m.config.replace(**DECODE[v])
         models[f"vgn-{v}"] = m
         result[v] = {"train_metrics": {k: round(float(x), 3) for k, x in res.last_metrics.items()}}
         recs = [ds[i] for i in _indices(a.test)]
         result[v].update(analyse(m, recs, spec.gripper))
         print(v, json.dumps(result[v]), flush=True)
     if a.rounds:
-        models = {**models, "vgn-after-mask-vgn": None} if "after" in a.variants else models
-        if models.get("vgn-after-mask-vgn", 1) is None:
-            m2, _ = load_model(Path(a.out) / f"vgn-{a.config}-after-{a.steps}")
-            m2.config = m2.config.replace(mask="vgn")
-            models["vgn-after-mask-vgn"] = m2
+        if a.threshold is not None:  # clutter removal executes the top-scored grasp: the ranking decides
+            for m in models.values():
+                m.config = m.config.replace(quality_threshold=a.threshold)
         models.update(random=build_model("random"), antipodal=build_model("antipodal"))
         result["clutter_removal"] = clutter(models, spec, a.rounds, a.objects, a.seed)
     if a.json:

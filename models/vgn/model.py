@@ -79,6 +79,10 @@ class VGNConfig(ModelConfig):
     #: lie at most tip_offset + 5 mm (1.4 cm, Franka) in front of the surface point they were sampled from
     #: (``labelers.samplers``: fingertips 5 mm short of the point at the least); farther out the pads close on air
     reach_out: float = 0.015
+    #: observed object voxels a decoded grasp's closing region must hold (``models.closing``; 0 = no check): a grasp
+    #: with none between its fingers closes on air whatever its score
+    min_between: int = 1
+    gripper: str = "franka"  #: the hand of that check and of the air negatives' reach (a ``labelers.gripper`` preset)
     min_height: float = 0.0  #: m, world z; voxel centres below (inside the table, top at z = 0) are masked
     max_predictions: int = 64
 
@@ -179,6 +183,10 @@ class VGN(FastInference, nn.Module):
             raise ValueError(f"VGNConfig.air_negatives must be in [0, max_grasps = {c.max_grasps}), got {c.air_negatives}")
         if not c.reach_out > 0:
             raise ValueError(f"VGNConfig.reach_out must be > 0 m, got {c.reach_out}")
+        from graspfactory.labelers.gripper import PRESETS as GRIPPERS
+
+        if c.gripper not in GRIPPERS:
+            raise ValueError(f"VGNConfig.gripper: unknown gripper preset {c.gripper!r}; known: {', '.join(sorted(GRIPPERS))}")
         self.config = c
         enc, cin = [], 1
         for ch, k in zip(c.encoder_channels, c.encoder_kernels, strict=True):
@@ -264,11 +272,13 @@ class VGN(FastInference, nn.Module):
                 Rz = rotz(k * np.pi / 2)
                 pos = (pos - centre) @ Rz.T + centre
                 rot = Rz @ rot
+        table_z = -float(np.asarray(grid.origin)[2])  # the table top (world z = 0) above the grid's floor, m
         if train and c.augment_shift > 0:
             dz = int(rng.integers(-c.augment_shift, c.augment_shift + 1))
             if dz:
                 x = shift_grid_z(x, dz, 0.0)
                 pos = pos + np.array([0.0, 0.0, dz * vs])
+                table_z += dz * vs
         ijk = np.floor((pos - np.asarray(grid.origin)) / vs).astype(np.int64)
         inside = np.all((ijk >= 0) & (ijk < R), axis=1)
         rows = np.flatnonzero(inside)
@@ -299,7 +309,7 @@ class VGN(FastInference, nn.Module):
             out_w[:n] = np.asarray(g.width, np.float64)[chosen] / vs
             out_l[:n] = label[chosen]
             valid[:n] = 1.0
-        air = air_voxels(x, vs, c, exclude=ijk[rows], rng=rng, count=min(c.air_negatives, M - n))
+        air = air_voxels(x, vs, c, exclude=ijk[rows], rng=rng, count=min(c.air_negatives, M - n), table_z=table_z)
         if len(air):
             out_idx[n:n + len(air)] = air
             valid[n:n + len(air)] = 1.0  # label 0; orientation and width unsupervised (label-gated in the loss)
@@ -376,7 +386,8 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
 
     quality (R, R, R) in [0, 1]; rotation (4, R, R, R) quaternions xyzw; width (R, R, R) voxels.
     Steps: Gaussian smoothing (σ = ``smooth_sigma``), the centre mask (:func:`grasp_centre_mask`), width range,
-    threshold ε, max-filter NMS (``nms_size``), voxel centre → world.
+    threshold ε, max-filter NMS (``nms_size``), voxel centre → world, and (``min_between`` > 0) only grasps whose
+    closing region holds observed object voxels (:func:`between_fingers_counts`).
     """
     from scipy import ndimage
 
@@ -397,11 +408,16 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     if len(ijk) == 0:
         return GraspPredictions.empty()
     score = q[tuple(ijk.T)]
-    order = np.argsort(-score, kind="stable")[: c.max_predictions]
+    order = np.argsort(-score, kind="stable")
     ijk, score = ijk[order], score[order]
     position = np.asarray(grid.origin) + (ijk + 0.5) * vs
     quat = canonical_quat(rotation[(slice(None),) + tuple(ijk.T)].T.astype(np.float64))
-    return GraspPredictions(position=position, quat_xyzw=quat, width=width[tuple(ijk.T)] * vs, score=score)
+    keep = np.ones(len(ijk), bool)
+    if c.min_between > 0:  # a grasp whose closing region holds no observed object closes on air: drop it
+        keep = between_fingers_counts(grid, position, quat, c.gripper) >= c.min_between
+    sel = np.flatnonzero(keep)[: c.max_predictions]
+    return GraspPredictions(position=position[sel], quat_xyzw=quat[sel], width=width[tuple(ijk[sel].T)] * vs,
+                            score=score[sel])
 
 
 def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
@@ -437,12 +453,25 @@ def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
     return near & ~((w > 0) & (t * trunc > c.reach_out))
 
 
+def reach(gripper: str) -> float:
+    """m: the farthest point of a gripper's closing region from its grasp centre (``models.closing.closing_box``):
+    an object farther than this from a centre lies between the fingers of no grasp centred there (Franka 5.8 cm)."""
+    from graspfactory.labelers.gripper import preset
+    from graspfactory.models.closing import closing_box
+
+    half, c = closing_box(preset(gripper))
+    return float(np.linalg.norm(np.abs(c) + half))
+
+
 def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: np.ndarray, rng: np.random.Generator,
-               count: int) -> np.ndarray:
-    """(≤ count, 3) int64 voxel indices of clear air near the scene in an encoded grid ``x`` (:func:`encode_tsdf`,
-    (R, R, R)): observed with tsdf >= 0.98 (enc >= 0.99: at least the truncation in front of every observed surface),
-    within ``max_width / 2`` of the surface band (where ``mask="surface"`` reaches), not a voxel of ``exclude``
-    ((K, 3) labelled voxels), drawn without replacement by ``rng``. Empty when ``count`` is 0 or there is none."""
+               count: int, table_z: float = 0.0) -> np.ndarray:
+    """(≤ count, 3) int64 voxel indices of air near the scene where a grasp closes on nothing, in an encoded grid
+    ``x`` (:func:`encode_tsdf`, (R, R, R), floor at z = 0 of the grid, the table top ``table_z`` m above it):
+    observed free space (tsdf > 0) within ``max_width / 2`` of the surface band (where ``mask="surface"`` reaches) that
+    is either clear air (tsdf >= 0.98, at least the truncation in front of every observed surface) or farther than the
+    gripper's :func:`reach` from every observed object voxel (surface band or just behind it, above the table) — the
+    bare table's neighbourhood, which a wide mask reaches too; not a voxel of ``exclude`` ((K, 3) labelled voxels);
+    drawn without replacement by ``rng``. Empty when ``count`` is 0 or there is none."""
     if count <= 0:
         return np.zeros((0, 3), np.int64)
     from scipy import ndimage
@@ -451,7 +480,12 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
     if not surface.any():
         return np.zeros((0, 3), np.int64)
     it = max(1, math.ceil(config.max_width / 2.0 / voxel_size))
-    cand = (x >= 0.99) & ndimage.binary_dilation(surface, iterations=it)
+    R = x.shape[2]
+    z = (np.arange(R) + 0.5) * voxel_size
+    obj = (x > 0.0) & (x < 0.75) & (z > table_z + voxel_size)[None, None, :]  # object voxels: not the table slab
+    far = ndimage.distance_transform_edt(~obj) * voxel_size > reach(config.gripper) if obj.any() \
+        else np.ones_like(obj)
+    cand = (x > 0.5) & ((x >= 0.99) | far) & ndimage.binary_dilation(surface, iterations=it)
     ex = np.asarray(exclude, np.int64).reshape(-1, 3)
     if len(ex):
         cand[tuple(ex.T)] = False
@@ -460,6 +494,19 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
         return np.zeros((0, 3), np.int64)
     pick = rng.choice(flat, size=min(count, len(flat)), replace=False)
     return np.stack(np.unravel_index(np.sort(pick), x.shape), axis=1).astype(np.int64)
+
+
+def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.ndarray, gripper: str) -> np.ndarray:
+    """(N,) int64: observed object voxels (the surface band and just behind it, −1 < tsdf < 0.5, above the table)
+    in the closing box of each grasp (``models.closing.points_between_fingers`` on the voxel centres)."""
+    from graspfactory.labelers.gripper import preset
+    from graspfactory.models.closing import TABLE_MARGIN, points_between_fingers
+
+    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
+    ijk = np.argwhere((w > 0) & (t < 0.5) & (t > -1.0))
+    pts = np.asarray(grid.origin, np.float64) + (ijk + 0.5) * float(grid.voxel_size)
+    pts = pts[pts[:, 2] > TABLE_MARGIN]
+    return points_between_fingers(pts, position, quat_to_matrix(np.asarray(quat_xyzw, np.float64)), preset(gripper))
 
 
 def build_vgn(config: str | dict | VGNConfig = "lite") -> VGN:

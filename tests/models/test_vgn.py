@@ -191,16 +191,23 @@ def test_centre_mask_keeps_the_box_and_drops_the_air_above_it(box_record):
 
 def test_air_negatives_are_clear_air_near_the_scene(box_record):
     m = build_vgn("lite")
-    s = m.make_sample(box_record, sample_rng(0, 0, 0), train=True)
+    s = m.make_sample(box_record, sample_rng(0, 0, 0), train=False)  # no turn or shift: the box stays where it is
     n_air = m.config.air_negatives
     v = s["valid"] > 0
     k = int(v.sum())
     air = s["index"][k - n_air:k]
-    assert np.all(s["label"][k - n_air:k] == 0) and np.all(s["tsdf"][0][tuple(air.T)] >= 0.99)
+    from graspfactory.factory.testing.scenes import BoxSpec, box_signed_distance
+    from graspfactory.models.vgn.model import reach
+
+    assert np.all(s["label"][k - n_air:k] == 0)
     assert len({tuple(a) for a in air}) == n_air  # distinct voxels, none of them a labelled one
     assert not {tuple(a) for a in air} & {tuple(a) for a in s["index"][:k - n_air]}
-    # near the scene: within max_width / 2 (+ the band) of the box or table surface
-    centres = box_record.tsdf.origin + (air + 0.5) * box_record.tsdf.voxel_size
-    assert np.all(centres[:, 2] < 0.06 + 0.015 + 0.04 + 0.01)
+    # clear air (3 cm+ in front of every surface) or out of the hand's reach of the box: nothing between the fingers
+    vs = box_record.tsdf.voxel_size
+    centres = box_record.tsdf.origin + (air + 0.5) * vs
+    enc = s["tsdf"][0][tuple(air.T)]
+    far = box_signed_distance(centres, BoxSpec()) > reach("franka") - vs
+    assert np.all(enc > 0.5) and np.all((enc >= 0.99) | far)
+    assert np.all(centres[:, 2] < 0.06 + 0.015 + 0.04 + 0.01)  # near the scene: within the mask's reach
     with pytest.raises(ValueError, match="air_negatives"):
         build_vgn({"preset": "lite", "air_negatives": 48})

@@ -183,8 +183,12 @@ def test_straddle_helper_knows_a_box_grasp_from_air():
 
 @pytest.mark.slow
 def test_briefly_trained_vgn_grasps_boxes_and_beats_random_at_clutter_removal(spec, tmp_path):
-    from graspfactory.benchmarks.evaluators.clutter_removal import ClutterRemovalParams, RoundSetup, clutter_round, \
-        physics_of
+    from graspfactory.benchmarks.evaluators.clutter_removal import (
+        ClutterRemovalParams,
+        RoundSetup,
+        clutter_round,
+        physics_of,
+    )
     from graspfactory.models.registry import build_model
 
     model = _train(spec, tmp_path, steps=300, scenes=24)
