@@ -237,8 +237,11 @@ def check_architecture(model: Any, ck: dict[str, Any], where: str = "checkpoint"
         raise CheckpointError(f"{where} holds a {ck['model_name']!r} model, not {model.name!r}; "
                               "load it with its own architecture or train into another directory")
     want = json.loads(config_json(model.config))
-    if ck["model_config"] != want:
-        diff = sorted(k for k in set(want) | set(ck["model_config"]) if want.get(k) != ck["model_config"].get(k))
+    # a key the config gained after the checkpoint was written matches when the model holds its default value
+    defaults = json.loads(config_json(type(model.config)())) if dataclasses.is_dataclass(model.config) else {}
+    have = {**{k: v for k, v in defaults.items() if k in want}, **ck["model_config"]}
+    if have != want:
+        diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
         raise CheckpointError(f"{where} holds a {model.name!r} model with another config (differs in {diff}); "
                               "use the same config or another run directory")
 

@@ -198,12 +198,14 @@ def main(argv: list[str] | None = None) -> int:
     models: dict[str, Any] = {}
     for v in a.variants:
         run = Path(a.out) / f"vgn-{a.config}-{v}-{a.steps}"
-        res = train("vgn", a.data, run, config=a.config, steps=a.steps, progress=False, indices=_indices(a.train),
-                    overrides={**VARIANTS[v], "train.batch_size": a.batch})
-        m, _ = load_model(run)
+        done = (run / "checkpoints" / "last.pt").exists() and load_model(run)[1]["step"] >= a.steps
+        if not done:  # (a finished run is reused as it is, also when the config gained keys since)
+            train("vgn", a.data, run, config=a.config, steps=a.steps, progress=False, indices=_indices(a.train),
+                  overrides={**VARIANTS[v], "train.batch_size": a.batch})
+        m, ck = load_model(run)
         m.config = m.config.replace(**DECODE[v])
         models[f"vgn-{v}"] = m
-        result[v] = {"train_metrics": {k: round(float(x), 3) for k, x in res.last_metrics.items()}}
+        result[v] = {"step": int(ck["step"])}
         recs = [ds[i] for i in _indices(a.test)]
         result[v].update(analyse(m, recs, spec.gripper))
         print(v, json.dumps(result[v]), flush=True)

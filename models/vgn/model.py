@@ -485,25 +485,34 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
     obj = (x > 0.0) & (x < 0.75) & (z > table_z + voxel_size)[None, None, :]  # object voxels: not the table slab
     far = ndimage.distance_transform_edt(~obj) * voxel_size > reach(config.gripper) if obj.any() \
         else np.ones_like(obj)
-    cand = (x > 0.5) & ((x >= 0.99) | far) & ndimage.binary_dilation(surface, iterations=it)
+    near = (x > 0.5) & ndimage.binary_dilation(surface, iterations=it)
     ex = np.asarray(exclude, np.int64).reshape(-1, 3)
     if len(ex):
-        cand[tuple(ex.T)] = False
-    flat = np.flatnonzero(cand)
-    if len(flat) == 0:
+        near[tuple(ex.T)] = False
+    # half from each kind (clear air is most of the grid; the air by the bare table is a thin layer)
+    kinds = [np.flatnonzero(near & far & (x < 0.99)), np.flatnonzero(near & (x >= 0.99))]
+    picks, left = [], count
+    for j, flat in enumerate(kinds):
+        want = left if j == len(kinds) - 1 else min(len(flat), count // 2)
+        if want and len(flat):
+            picks.append(rng.choice(flat, size=min(want, len(flat)), replace=False))
+            left -= len(picks[-1])
+    if not picks:
         return np.zeros((0, 3), np.int64)
-    pick = rng.choice(flat, size=min(count, len(flat)), replace=False)
+    pick = np.concatenate(picks)
     return np.stack(np.unravel_index(np.sort(pick), x.shape), axis=1).astype(np.int64)
 
 
 def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.ndarray, gripper: str) -> np.ndarray:
-    """(N,) int64: observed object voxels (the surface band and just behind it, −1 < tsdf < 0.5, above the table)
+    """(N,) int64: observed object voxels (at most 5 mm in front of the surface, or behind it within the truncation;
+    above the table)
     in the closing box of each grasp (``models.closing.points_between_fingers`` on the voxel centres)."""
     from graspfactory.labelers.gripper import preset
     from graspfactory.models.closing import TABLE_MARGIN, points_between_fingers
 
     t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
-    ijk = np.argwhere((w > 0) & (t < 0.5) & (t > -1.0))
+    band = 0.005 / max(float(grid.truncation), 1e-9)  # the surface voxels: at most 5 mm in front of it
+    ijk = np.argwhere((w > 0) & (t < band) & (t > -1.0))
     pts = np.asarray(grid.origin, np.float64) + (ijk + 0.5) * float(grid.voxel_size)
     pts = pts[pts[:, 2] > TABLE_MARGIN]
     return points_between_fingers(pts, position, quat_to_matrix(np.asarray(quat_xyzw, np.float64)), preset(gripper))
