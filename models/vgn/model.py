@@ -482,7 +482,8 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
     it = max(1, math.ceil(config.max_width / 2.0 / voxel_size))
     R = x.shape[2]
     z = (np.arange(R) + 0.5) * voxel_size
-    obj = (x > 0.0) & (x < 0.75) & (z > table_z + voxel_size)[None, None, :]  # object voxels: not the table slab
+    # object voxels: at the observed surface or behind it (tsdf < 0.1), above the table top (not the table slab)
+    obj = (x > 0.0) & (x < 0.55) & (z > table_z + 0.003)[None, None, :]
     far = ndimage.distance_transform_edt(~obj) * voxel_size > reach(config.gripper) if obj.any() \
         else np.ones_like(obj)
     near = (x > 0.5) & ndimage.binary_dilation(surface, iterations=it)
