@@ -505,18 +505,31 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
 
 
 def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.ndarray, gripper: str) -> np.ndarray:
-    """(N,) int64: observed object voxels (at most 5 mm in front of the surface, or behind it within the truncation;
-    above the table)
-    in the closing box of each grasp (``models.closing.points_between_fingers`` on the voxel centres)."""
+    """(N,) int64: samples of each grasp's closing region (``models.closing.closing_box``, a lattice at most one
+    voxel apart along each axis) that fall in an observed object voxel — at most 5 mm in front of the surface or
+    behind it within the truncation, above the table top (z = 0) — of ``grid``. 0: nothing observed between the
+    fingers. Grid look-ups only (no KD-tree): well under a millisecond for a few dozen grasps at 40³."""
     from graspfactory.labelers.gripper import preset
-    from graspfactory.models.closing import TABLE_MARGIN, points_between_fingers
+    from graspfactory.models.closing import TABLE_MARGIN, closing_box
 
+    N = len(position)
+    if N == 0:
+        return np.zeros(0, np.int64)
+    vs = float(grid.voxel_size)
     t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
-    band = 0.005 / max(float(grid.truncation), 1e-9)  # the surface voxels: at most 5 mm in front of it
-    ijk = np.argwhere((w > 0) & (t < band) & (t > -1.0))
-    pts = np.asarray(grid.origin, np.float64) + (ijk + 0.5) * float(grid.voxel_size)
-    pts = pts[pts[:, 2] > TABLE_MARGIN]
-    return points_between_fingers(pts, position, quat_to_matrix(np.asarray(quat_xyzw, np.float64)), preset(gripper))
+    band = 0.005 / max(float(grid.truncation), 1e-9)
+    occ = (w > 0) & (t < band) & (t > -1.0)
+    half, c0 = closing_box(preset(gripper))
+    axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / vs)) + 1)) for h in half]
+    local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + c0  # (S, 3) grasp frame
+    R = quat_to_matrix(np.asarray(quat_xyzw, np.float64))
+    pts = np.asarray(position, np.float64)[:, None, :] + np.einsum("nij,sj->nsi", R, local)  # (N, S, 3) world
+    ijk = np.floor((pts - np.asarray(grid.origin, np.float64)) / vs).astype(np.int64)
+    Rg = occ.shape[0]
+    inside = np.all((ijk >= 0) & (ijk < Rg), axis=-1) & (pts[..., 2] > TABLE_MARGIN)
+    hit = np.zeros(inside.shape, bool)
+    hit[inside] = occ[tuple(ijk[inside].T)]
+    return hit.sum(axis=1).astype(np.int64)
 
 
 def build_vgn(config: str | dict | VGNConfig = "lite") -> VGN:

@@ -211,3 +211,23 @@ def test_air_negatives_are_clear_air_near_the_scene(box_record):
     assert np.all(centres[:, 2] < 0.06 + 0.015 + 0.04 + 0.01)  # near the scene: within the mask's reach
     with pytest.raises(ValueError, match="air_negatives"):
         build_vgn({"preset": "lite", "air_negatives": 48})
+
+
+def test_decoding_drops_grasps_with_nothing_between_the_fingers(three_box_record):
+    """The labelled grasps hold box voxels between the fingers; the same grasps 5 cm higher none. A quality peak 4 cm
+    above a box, which the old mask (``reach_out`` beyond the truncation) lets through, is dropped by the check."""
+    from graspfactory.models.vgn.model import between_fingers_counts
+
+    rec = three_box_record
+    g = rec.labels.grasps
+    assert np.all(between_fingers_counts(rec.tsdf, g.position, g.quat_xyzw, "franka") > 0)
+    assert np.all(between_fingers_counts(rec.tsdf, g.position + [0, 0, 0.05], g.quat_xyzw, "franka") == 0)
+    m = build_vgn("full")
+    vs, R = rec.tsdf.voxel_size, rec.tsdf.resolution
+    q = np.zeros((R, R, R), np.float32)
+    i, j, k = np.floor((g.position[0] + [0, 0, 0.04] - rec.tsdf.origin) / vs).astype(int)
+    q[i - 2:i + 3, j - 2:j + 3, k - 2:k + 3] = 1.0
+    rot = np.broadcast_to(np.asarray(g.quat_xyzw[0], np.float32)[:, None, None, None], (4, R, R, R))  # top-down
+    old = m.config.replace(reach_out=1.0)
+    assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old.replace(min_between=0))) == 1  # in the air
+    assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old)) == 0
