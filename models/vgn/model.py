@@ -13,10 +13,15 @@ trained on graspfactory labels, so it predicts **the project grasp frame directl
 ``factory.converters`` are already in our frame; ``factory.converters.frames.ours_to_vgn`` maps
 predictions back to VGN's TCP convention.
 
-Because our grasp centre lies between the pads (often inside the object's extent), VGN's mask
-"near observed free space and not inside" would remove true grasp centres; the default mask
-(``mask="surface"``) keeps voxels within half the maximum opening of the observed surface band.
-``mask="vgn"`` reproduces the paper's mask on VGN-convention inputs.
+Where grasp centres may be (issue 30). Our grasp centre lies between the pads, usually inside the object's extent;
+the labels' centres lie from ``tip_offset`` + 5 mm (1.4 cm, Franka) in front of the surface point they were sampled
+on to 4.6 cm behind it. VGN's mask ("near observed free space and not inside", ``mask="vgn"``) is written for its TCP
+at the finger roots, 4.1 cm behind our centre: on our labels it keeps the air in front of surfaces. The default
+``mask="surface"`` (:func:`grasp_centre_mask`) keeps voxels within half the maximum opening of the observed surface
+band but none more than ``reach_out`` (1.5 cm) in front of the observed surface; and training adds
+``air_negatives`` per sample, voxels of clear air near the scene labelled 0, so the quality there is learned rather
+than whatever an untrained output happens to be. Before both, a trained VGN ranked the air 2–4 cm above the pile
+highest and every clutter-removal attempt closed on nothing (``docs/MODELS.md``).
 
 Input encoding (VGN's grid convention): ``(tsdf + 1) / 2`` where observed (weight > 0), 0 where
 never observed: values in [0, 1], 0.5 at the surface.
@@ -62,6 +67,10 @@ class VGNConfig(ModelConfig):
     augment_shift: int = 3  #: random vertical offsets in [−n, n] voxels (train)
     # --- loss
     width_weight: float = 0.01  #: weight of the width MSE (voxel units), as in VGN's training script
+    #: negatives per sample at voxels of clear air (observed, tsdf >= 0.98: at least the truncation in front of every
+    #: observed surface) near the scene (within the ``surface`` mask's reach): a grasp centred there closes on nothing.
+    #: Without them no loss term ever reads the quality there and decoding ranks untrained outputs (issue 30)
+    air_negatives: int = 16
     # --- inference
     smooth_sigma: float = 1.0  #: Gaussian smoothing of quality (voxels)
     quality_threshold: float = 0.9  #: ε
@@ -69,6 +78,14 @@ class VGNConfig(ModelConfig):
     min_width: float = 0.01  #: m; VGN keeps widths in [1.33, 9.33] voxels of 7.5 mm
     max_width: float = 0.07  #: m
     mask: str = "surface"  #: "surface" (grasp centres near the observed surface) or "vgn"
+    #: m, ``mask="surface"``: farthest a grasp centre may lie in front of the observed surface. The labels' centres
+    #: lie at most tip_offset + 5 mm (1.4 cm, Franka) in front of the surface point they were sampled from
+    #: (``labelers.samplers``: fingertips 5 mm short of the point at the least); farther out the pads close on air
+    reach_out: float = 0.015
+    #: observed object voxels a decoded grasp's closing region must hold (``models.closing``; 0 = no check): a grasp
+    #: with none between its fingers closes on air whatever its score
+    min_between: int = 1
+    gripper: str = "franka"  #: the hand of that check and of the air negatives' reach (a ``labelers.gripper`` preset)
     min_height: float = 0.0  #: m, world z; voxel centres below (inside the table, top at z = 0) are masked
     max_predictions: int = 64
 
@@ -76,7 +93,7 @@ class VGNConfig(ModelConfig):
 PRESETS = {
     "full": VGNConfig(),
     "lite": VGNConfig(encoder_channels=(8, 16, 32), decoder_channels=(32, 16, 8), max_grasps=48,
-                      quality_threshold=0.5, sampler="scenes"),
+                      quality_threshold=0.5, sampler="scenes", air_negatives=8),
     "repo": VGNConfig(decoder_kernels=(3, 3, 5), head_kernel=5, upsample="nearest"),
 }
 
@@ -165,6 +182,14 @@ class VGN(FastInference, nn.Module):
             raise ValueError(f"VGNConfig.upsample must be 'trilinear' or 'nearest', got {c.upsample!r}")
         if c.mask not in ("surface", "vgn"):
             raise ValueError(f"VGNConfig.mask must be 'surface' or 'vgn', got {c.mask!r}")
+        if not 0 <= c.air_negatives < c.max_grasps:
+            raise ValueError(f"VGNConfig.air_negatives must be in [0, max_grasps = {c.max_grasps}), got {c.air_negatives}")
+        if not c.reach_out > 0:
+            raise ValueError(f"VGNConfig.reach_out must be > 0 m, got {c.reach_out}")
+        from graspfactory.labelers.gripper import PRESETS as GRIPPERS
+
+        if c.gripper not in GRIPPERS:
+            raise ValueError(f"VGNConfig.gripper: unknown gripper preset {c.gripper!r}; known: {', '.join(sorted(GRIPPERS))}")
         self.config = c
         enc, cin = [], 1
         for ch, k in zip(c.encoder_channels, c.encoder_kernels, strict=True):
@@ -250,11 +275,13 @@ class VGN(FastInference, nn.Module):
                 Rz = rotz(k * np.pi / 2)
                 pos = (pos - centre) @ Rz.T + centre
                 rot = Rz @ rot
+        table_z = -float(np.asarray(grid.origin)[2])  # the table top (world z = 0) above the grid's floor, m
         if train and c.augment_shift > 0:
             dz = int(rng.integers(-c.augment_shift, c.augment_shift + 1))
             if dz:
                 x = shift_grid_z(x, dz, 0.0)
                 pos = pos + np.array([0.0, 0.0, dz * vs])
+                table_z += dz * vs
         ijk = np.floor((pos - np.asarray(grid.origin)) / vs).astype(np.int64)
         inside = np.all((ijk >= 0) & (ijk < R), axis=1)
         rows = np.flatnonzero(inside)
@@ -267,11 +294,12 @@ class VGN(FastInference, nn.Module):
         rows = rows[np.sort(first)]
         pos_rows, neg_rows = rows[label[rows]], rows[~label[rows]]
         M = c.max_grasps
+        M_lab = M - c.air_negatives  # label slots; the rest hold air negatives
         if c.balance and len(pos_rows):
             neg_rows = neg_rows[: len(pos_rows)]
         chosen = np.concatenate([pos_rows, neg_rows])
-        if len(chosen) > M:
-            chosen = rng.choice(chosen, size=M, replace=False) if train else chosen[:M]
+        if len(chosen) > M_lab:
+            chosen = rng.choice(chosen, size=M_lab, replace=False) if train else chosen[:M_lab]
         n = len(chosen)
         out_idx = np.zeros((M, 3), np.int64)
         out_q = np.tile(np.array([0, 0, 0, 1], np.float32), (M, 1))
@@ -284,6 +312,10 @@ class VGN(FastInference, nn.Module):
             out_w[:n] = np.asarray(g.width, np.float64)[chosen] / vs
             out_l[:n] = label[chosen]
             valid[:n] = 1.0
+        air = air_voxels(x, vs, c, exclude=ijk[rows], rng=rng, count=min(c.air_negatives, M - n), table_z=table_z)
+        if len(air):
+            out_idx[n:n + len(air)] = air
+            valid[n:n + len(air)] = 1.0  # label 0; orientation and width unsupervised (label-gated in the loss)
         return {"tsdf": x[None].astype(np.float32), "index": out_idx, "quat": out_q, "width": out_w,
                 "label": out_l, "valid": valid}
 
@@ -301,7 +333,9 @@ class VGN(FastInference, nn.Module):
         """The paper's sample: the TSDF and grasp ``row`` of ``record`` — tsdf (1, R, R, R) float32, index (1, 3)
         int64 voxel, quat (1, 4) float32 world xyzw, width (1,) float32 voxels, label (1,), valid (1,) float32
         (0 when the grasp centre lies outside the grid). Augmentation as :meth:`make_sample` (k·90° about the
-        grid's vertical axis, a vertical shift), the shift limited so that the grasp stays inside the grid."""
+        grid's vertical axis, a vertical shift), the shift limited so that the grasp stays inside the grid. No air
+        negatives (``air_negatives`` applies to scene samples): the paper's pairs carry none, and the decoder's mask
+        (``reach_out``) and between-the-fingers check keep the untrained air out of the proposals either way."""
         c = self.config
         grid = record.tsdf
         R, vs = grid.resolution, float(grid.voxel_size)
@@ -400,8 +434,9 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     """VGN post-processing → grasps in the project frame, world coordinates, sorted by score.
 
     quality (R, R, R) in [0, 1]; rotation (4, R, R, R) quaternions xyzw; width (R, R, R) voxels.
-    Steps: Gaussian smoothing (σ = ``smooth_sigma``), distance mask, width range, threshold ε,
-    max-filter NMS (``nms_size``), voxel centre → world.
+    Steps: Gaussian smoothing (σ = ``smooth_sigma``), the centre mask (:func:`grasp_centre_mask`), width range,
+    threshold ε, max-filter NMS (``nms_size``), voxel centre → world, and (``min_between`` > 0) only grasps whose
+    closing region holds observed object voxels (:func:`between_fingers_counts`).
     """
     from scipy import ndimage
 
@@ -409,15 +444,7 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     vs = float(grid.voxel_size)
     q = ndimage.gaussian_filter(quality.astype(np.float64), sigma=c.smooth_sigma, mode="nearest") \
         if c.smooth_sigma > 0 else quality.astype(np.float64)
-    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
-    if c.mask == "vgn":
-        enc = np.where(w > 0, (t + 1.0) / 2.0, 0.0)
-        outside, inside = enc > 0.5, (enc > 1e-3) & (enc < 0.5)
-        keep = ndimage.binary_dilation(outside, iterations=2, mask=~inside)
-    else:
-        surface = (w > 0) & (np.abs(t) < 0.5)
-        it = max(1, math.ceil(c.max_width / 2.0 / vs))
-        keep = ndimage.binary_dilation(surface, iterations=it) if surface.any() else surface
+    keep = grasp_centre_mask(grid, c)
     R = q.shape[-1]
     z = np.asarray(grid.origin)[2] + (np.arange(R) + 0.5) * vs
     keep = keep & (z >= c.min_height)[None, None, :]
@@ -430,11 +457,128 @@ def decode(quality: np.ndarray, rotation: np.ndarray, width: np.ndarray, grid: T
     if len(ijk) == 0:
         return GraspPredictions.empty()
     score = q[tuple(ijk.T)]
-    order = np.argsort(-score, kind="stable")[: c.max_predictions]
+    order = np.argsort(-score, kind="stable")
     ijk, score = ijk[order], score[order]
     position = np.asarray(grid.origin) + (ijk + 0.5) * vs
     quat = canonical_quat(rotation[(slice(None),) + tuple(ijk.T)].T.astype(np.float64))
-    return GraspPredictions(position=position, quat_xyzw=quat, width=width[tuple(ijk.T)] * vs, score=score)
+    keep = np.ones(len(ijk), bool)
+    if c.min_between > 0:  # a grasp whose closing region holds no observed object closes on air: drop it
+        keep = between_fingers_counts(grid, position, quat, c.gripper) >= c.min_between
+    sel = np.flatnonzero(keep)[: c.max_predictions]
+    return GraspPredictions(position=position[sel], quat_xyzw=quat[sel], width=width[tuple(ijk[sel].T)] * vs,
+                            score=score[sel])
+
+
+def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
+    """(R, R, R) bool: the voxels decoding may place a grasp centre in.
+
+    ``mask="surface"`` (our centre convention): within ``max_width / 2`` of the observed surface band (|tsdf| < 0.5),
+    and not in observed free space more than ``reach_out`` in front of every surface (``tsdf · truncation >
+    reach_out``) — the air above and beside the objects, where no label's centre lies and a grasp closes on nothing.
+    Unobserved voxels behind or under surfaces (the objects' insides) stay in.
+
+    ``mask="vgn"``: the paper's rule on the paper's input (``factory.fusion.vgn_input``: 0 beyond the truncation):
+    the dilation by 2 voxels of the band in front of the surface (0.5 < enc), blocked by the band behind it. It
+    places VGN's TCP — the finger roots, ``root_to_centre`` (4.1 cm, Franka) behind our centre — so on our labels it
+    keeps centres in front of the surface, where they close on air; kept for comparison only.
+    """
+    from scipy import ndimage
+
+    c = config
+    vs = float(grid.voxel_size)
+    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
+    if c.mask == "vgn":
+        from graspfactory.factory.fusion import vgn_input
+
+        enc = vgn_input(grid)
+        outside, inside = enc > 0.5, (enc > 1e-3) & (enc < 0.5)
+        return ndimage.binary_dilation(outside, iterations=2, mask=~inside)
+    surface = (w > 0) & (np.abs(t) < 0.5)
+    if not surface.any():
+        return surface
+    it = max(1, math.ceil(c.max_width / 2.0 / vs))
+    near = ndimage.binary_dilation(surface, iterations=it)
+    trunc = float(grid.truncation) if grid.truncation > 0 else 4.0 * vs
+    return near & ~((w > 0) & (t * trunc > c.reach_out))
+
+
+def reach(gripper: str) -> float:
+    """m: the farthest point of a gripper's closing region from its grasp centre (``models.closing.closing_box``):
+    an object farther than this from a centre lies between the fingers of no grasp centred there (Franka 5.8 cm)."""
+    from graspfactory.labelers.gripper import preset
+    from graspfactory.models.closing import closing_box
+
+    half, c = closing_box(preset(gripper))
+    return float(np.linalg.norm(np.abs(c) + half))
+
+
+def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: np.ndarray, rng: np.random.Generator,
+               count: int, table_z: float = 0.0) -> np.ndarray:
+    """(≤ count, 3) int64 voxel indices of air near the scene where a grasp closes on nothing, in an encoded grid
+    ``x`` (:func:`encode_tsdf`, (R, R, R), floor at z = 0 of the grid, the table top ``table_z`` m above it):
+    observed free space (tsdf > 0) within ``max_width / 2`` of the surface band (where ``mask="surface"`` reaches) that
+    is either clear air (tsdf >= 0.98, at least the truncation in front of every observed surface) or farther than the
+    gripper's :func:`reach` from every observed object voxel (surface band or just behind it, above the table) — the
+    bare table's neighbourhood, which a wide mask reaches too; not a voxel of ``exclude`` ((K, 3) labelled voxels);
+    drawn without replacement by ``rng``. Empty when ``count`` is 0 or there is none."""
+    if count <= 0:
+        return np.zeros((0, 3), np.int64)
+    from scipy import ndimage
+
+    surface = (x > 0.25) & (x < 0.75)  # |tsdf| < 0.5, observed
+    if not surface.any():
+        return np.zeros((0, 3), np.int64)
+    it = max(1, math.ceil(config.max_width / 2.0 / voxel_size))
+    R = x.shape[2]
+    z = (np.arange(R) + 0.5) * voxel_size
+    # object voxels: at the observed surface or behind it (tsdf < 0.1), above the table top (not the table slab)
+    obj = (x > 0.0) & (x < 0.55) & (z > table_z + 0.003)[None, None, :]
+    far = ndimage.distance_transform_edt(~obj) * voxel_size > reach(config.gripper) if obj.any() \
+        else np.ones_like(obj)
+    near = (x > 0.5) & ndimage.binary_dilation(surface, iterations=it)
+    ex = np.asarray(exclude, np.int64).reshape(-1, 3)
+    if len(ex):
+        near[tuple(ex.T)] = False
+    # half from each kind (clear air is most of the grid; the air by the bare table is a thin layer)
+    kinds = [np.flatnonzero(near & far & (x < 0.99)), np.flatnonzero(near & (x >= 0.99))]
+    picks, left = [], count
+    for j, flat in enumerate(kinds):
+        want = left if j == len(kinds) - 1 else min(len(flat), count // 2)
+        if want and len(flat):
+            picks.append(rng.choice(flat, size=min(want, len(flat)), replace=False))
+            left -= len(picks[-1])
+    if not picks:
+        return np.zeros((0, 3), np.int64)
+    pick = np.concatenate(picks)
+    return np.stack(np.unravel_index(np.sort(pick), x.shape), axis=1).astype(np.int64)
+
+
+def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.ndarray, gripper: str) -> np.ndarray:
+    """(N,) int64: samples of each grasp's closing region (``models.closing.closing_box``, a lattice at most one
+    voxel apart along each axis) that fall in an observed object voxel — at most 5 mm in front of the surface or
+    behind it within the truncation, above the table top (z = 0) — of ``grid``. 0: nothing observed between the
+    fingers. Grid look-ups only (no KD-tree): well under a millisecond for a few dozen grasps at 40³."""
+    from graspfactory.labelers.gripper import preset
+    from graspfactory.models.closing import TABLE_MARGIN, closing_box
+
+    N = len(position)
+    if N == 0:
+        return np.zeros(0, np.int64)
+    vs = float(grid.voxel_size)
+    t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
+    band = 0.005 / max(float(grid.truncation), 1e-9)
+    occ = (w > 0) & (t < band) & (t > -1.0)
+    half, c0 = closing_box(preset(gripper))
+    axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / vs)) + 1)) for h in half]
+    local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + c0  # (S, 3) grasp frame
+    R = quat_to_matrix(np.asarray(quat_xyzw, np.float64))
+    pts = np.asarray(position, np.float64)[:, None, :] + np.einsum("nij,sj->nsi", R, local)  # (N, S, 3) world
+    ijk = np.floor((pts - np.asarray(grid.origin, np.float64)) / vs).astype(np.int64)
+    Rg = occ.shape[0]
+    inside = np.all((ijk >= 0) & (ijk < Rg), axis=-1) & (pts[..., 2] > TABLE_MARGIN)
+    hit = np.zeros(inside.shape, bool)
+    hit[inside] = occ[tuple(ijk[inside].T)]
+    return hit.sum(axis=1).astype(np.int64)
 
 
 def build_vgn(config: str | dict | VGNConfig = "lite") -> VGN:

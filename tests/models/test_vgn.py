@@ -57,7 +57,7 @@ def test_symmetric_quaternion_is_180_about_approach():
 
 
 def test_sample_targets_and_augmentation_line_up(box_record):
-    m = build_vgn("lite")
+    m = build_vgn({"preset": "lite", "air_negatives": 0})
     g = box_record.labels.grasps
     plain = m.make_sample(box_record, sample_rng(0, 0, 0), train=False)
     assert plain["tsdf"].shape == (1, 32, 32, 32) and plain["tsdf"].dtype == np.float32
@@ -129,14 +129,17 @@ def test_decode_respects_threshold_mask_and_width(three_box_record):
     decode(maps["quality"], maps["rotation"], maps["width"], rec.tsdf, vgn_mask)  # runs
 
 
-def test_overfits_one_batch_and_predicts(box_record, overfit):
+def test_overfits_one_batch_and_predicts(box_record, overfit, between_fingers):
     torch.manual_seed(0)
     m = build_vgn("lite")
     batch = collate([m.make_sample(box_record, sample_rng(0, 0, 0), train=False)])
     first, last, _ = overfit(m, batch, steps=250, lr=3e-3)
     assert last <= 0.1 * first, (first, last)
-    pred = m.predict(Observation.from_record(box_record)).grasps
+    full = m.predict(Observation.from_record(box_record))
+    pred = full.grasps
     assert len(pred) >= 1
+    seen, true = between_fingers(full, box_record)  # issue 30: its grasps close on the box, not on air
+    assert seen.top and true.top and seen.share >= 0.7 and true.share >= 0.7, (seen, true)  # measured 3 of 4
     lo, hi = box_record.scene.workspace_min, box_record.scene.workspace_max
     assert np.all((pred.position >= lo) & (pred.position <= hi))
     assert np.allclose(np.linalg.norm(pred.quat_xyzw, axis=1), 1, atol=1e-5) and np.all(pred.quat_xyzw[:, 3] >= 0)
@@ -162,3 +165,69 @@ def test_learns_to_find_grasps_on_unseen_scenes(tmp_path, unseen_hits):
     within 2 cm of a true positive grasp in at least half of them (measured 6/8). A few minutes on 1 core."""
     hits = unseen_hits("vgn", tmp_path / "run", steps=600)
     assert np.mean(hits) >= 0.5, hits
+
+
+def test_centre_mask_keeps_the_box_and_drops_the_air_above_it(box_record):
+    """The 5 × 3 × 6 cm box: centres inside it and just above its top stay; the air more than ``reach_out`` above
+    it goes (the old mask, ``reach_out`` beyond the truncation, kept it up to max_width / 2 past the surface band)."""
+    from graspfactory.models.vgn.model import grasp_centre_mask
+
+    g = box_record.tsdf
+    c = build_vgn("full").config
+    vs = g.voxel_size
+
+    def at(mask, p):
+        return bool(mask[tuple(np.floor((np.asarray(p) - g.origin) / vs).astype(int))])
+
+    new, old = grasp_centre_mask(g, c), grasp_centre_mask(g, c.replace(reach_out=1.0))
+    for p in ([0.15, 0.15, 0.05], [0.15, 0.15, 0.03], [0.15, 0.15, 0.065]):  # 1 and 3 cm inside, 5 mm above the top
+        assert at(new, p) and at(old, p), p
+    for p in ([0.15, 0.15, 0.085], [0.15, 0.15, 0.095]):  # 2.5 and 3.5 cm above the top: air
+        assert not at(new, p) and at(old, p), p
+    assert not at(new, [0.15 + 0.025 + 0.025, 0.15, 0.03])  # 2.5 cm beside its side face
+    vgn = grasp_centre_mask(g, c.replace(mask="vgn"))  # the paper's mask, for VGN's TCP: the air in front
+    assert at(vgn, [0.15, 0.15, 0.075]) and not at(vgn, [0.15, 0.15, 0.03])
+
+
+def test_air_negatives_are_clear_air_near_the_scene(box_record):
+    m = build_vgn("lite")
+    s = m.make_sample(box_record, sample_rng(0, 0, 0), train=False)  # no turn or shift: the box stays where it is
+    n_air = m.config.air_negatives
+    v = s["valid"] > 0
+    k = int(v.sum())
+    air = s["index"][k - n_air:k]
+    from graspfactory.factory.testing.scenes import BoxSpec, box_signed_distance
+    from graspfactory.models.vgn.model import reach
+
+    assert np.all(s["label"][k - n_air:k] == 0)
+    assert len({tuple(a) for a in air}) == n_air  # distinct voxels, none of them a labelled one
+    assert not {tuple(a) for a in air} & {tuple(a) for a in s["index"][:k - n_air]}
+    # clear air (3 cm+ in front of every surface) or out of the hand's reach of the box: nothing between the fingers
+    vs = box_record.tsdf.voxel_size
+    centres = box_record.tsdf.origin + (air + 0.5) * vs
+    enc = s["tsdf"][0][tuple(air.T)]
+    far = box_signed_distance(centres, BoxSpec()) > reach("franka") - vs
+    assert np.all(enc > 0.5) and np.all((enc >= 0.99) | far)
+    assert np.all(centres[:, 2] < 0.06 + 0.015 + 0.04 + 0.01)  # near the scene: within the mask's reach
+    with pytest.raises(ValueError, match="air_negatives"):
+        build_vgn({"preset": "lite", "air_negatives": 48})
+
+
+def test_decoding_drops_grasps_with_nothing_between_the_fingers(three_box_record):
+    """The labelled grasps hold box voxels between the fingers; the same grasps 5 cm higher none. A quality peak 4 cm
+    above a box, which the old mask (``reach_out`` beyond the truncation) lets through, is dropped by the check."""
+    from graspfactory.models.vgn.model import between_fingers_counts
+
+    rec = three_box_record
+    g = rec.labels.grasps
+    assert np.all(between_fingers_counts(rec.tsdf, g.position, g.quat_xyzw, "franka") > 0)
+    assert np.all(between_fingers_counts(rec.tsdf, g.position + [0, 0, 0.05], g.quat_xyzw, "franka") == 0)
+    m = build_vgn("full")
+    vs, R = rec.tsdf.voxel_size, rec.tsdf.resolution
+    q = np.zeros((R, R, R), np.float32)
+    i, j, k = np.floor((g.position[0] + [0, 0, 0.04] - rec.tsdf.origin) / vs).astype(int)
+    q[i - 2:i + 3, j - 2:j + 3, k - 2:k + 3] = 1.0
+    rot = np.broadcast_to(np.asarray(g.quat_xyzw[0], np.float32)[:, None, None, None], (4, R, R, R))  # top-down
+    old = m.config.replace(reach_out=1.0)
+    assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old.replace(min_between=0))) == 1  # in the air
+    assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old)) == 0
