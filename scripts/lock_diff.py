@@ -1,3 +1,4 @@
+# ruff: noqa: T201  (a command-line script prints its output)
 """Print the installed distributions whose versions differ from a lock file (``name==version`` lines).
 
     python scripts/lock_diff.py requirements.lock      # exit 1 when anything differs
