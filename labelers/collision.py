@@ -136,11 +136,11 @@ class SceneCollider:
         if N == 0:
             return np.zeros(0, bool)
         if parts is not None:
-            # world AABBs of each convex part from its vertices (tight per axis): (N, P, 3)
-            blo = np.stack([np.einsum("nij,vj->nvi", R, v).min(axis=1) for v in parts.vertices], axis=1)
-            bhi = np.stack([np.einsum("nij,vj->nvi", R, v).max(axis=1) for v in parts.vertices], axis=1)
-            blo += position[:, None, :]
-            bhi += position[:, None, :]
+            # world AABBs of each convex part from its vertices (tight per axis, as the table test needs): (N, P, 3);
+            # one batched matrix product per part (R @ v^T, (N, 3, V)) gives both the minimum and the maximum
+            turned = [np.matmul(R, np.ascontiguousarray(v.T)) for v in parts.vertices]
+            blo = np.stack([t.min(axis=2) for t in turned], axis=1) + position[:, None, :]
+            bhi = np.stack([t.max(axis=2) for t in turned], axis=1) + position[:, None, :]
             wc = np.repeat(position[:, None, :], len(parts.vertices), axis=1)
         else:
             # world centres and AABB half extents of each box: (N, B, 3)
