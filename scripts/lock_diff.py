@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.metadata as md
 import re
 import sys
+import sysconfig
 
 
 def _norm(name: str) -> str:
@@ -28,8 +29,10 @@ def read_lock(path: str) -> dict[str, str]:
 
 
 def installed() -> dict[str, str]:
-    """``{normalised name: version}`` of this environment, local labels (``+cpu``) dropped."""
-    return {_norm(d.metadata["Name"]): d.version.split("+")[0] for d in md.distributions()}
+    """``{normalised name: version}`` of this environment's own site-packages (not of whatever else is on
+    ``sys.path``), local labels (``+cpu``) dropped."""
+    paths = sorted({sysconfig.get_paths()[k] for k in ("purelib", "platlib")})
+    return {_norm(d.metadata["Name"]): d.version.split("+")[0] for d in md.distributions(path=paths)}
 
 
 def main(argv: list[str]) -> int:
