@@ -465,6 +465,8 @@ class Trainer:
                                         f"{1.0 / max(ema_step, 1e-9):.3g} steps/s, "
                                         f"data {100.0 * ema_data / max(ema_step, 1e-9):.0f}%", refresh=False)
                     bar.update(1)
+                    if self.step == total:
+                        bar.refresh()  # the last step is always drawn (tqdm skips draws within its min interval)
                     if self.config.checkpoint_every > 0 and self.step % self.config.checkpoint_every == 0 \
                             and self.step < total:
                         ckpt = self.save()

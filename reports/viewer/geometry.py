@@ -88,6 +88,13 @@ def gripper_local_boxes(gripper: GripperSpec, width: np.ndarray) -> tuple[np.nda
     """
     w = np.asarray(width, dtype=np.float64).reshape(-1)
     n = w.shape[0]
+    if gripper.shape != "boxes":  # the maker's convex parts: their boxes at zero opening, the fingers moved by ∓w/2
+        base = gripper.boxes(0.0)
+        centres = np.repeat(np.stack([c for _, _, c in base])[None], n, axis=0)
+        sizes = np.repeat(np.stack([2 * h for _, h, _ in base])[None], n, axis=0)
+        centres[:, 1, 0] -= w / 2.0
+        centres[:, 2, 0] += w / 2.0
+        return centres, sizes
     t, fw, L, p = gripper.finger_thickness, gripper.finger_width, gripper.finger_length, gripper.palm
     fz = gripper.tip_offset - L / 2.0
     centres = np.zeros((n, 3, 3))

@@ -82,7 +82,11 @@ def test_samples_are_seeded_per_epoch_and_index(tiny_records):
     assert any(not np.array_equal(a["tsdf"], o["tsdf"]) for o in other)
     assert sample_rng(1, 0, 2).random() == sample_rng(1, 0, 2).random() != sample_rng(1, 1, 2).random()
     sub = SceneDataset(tiny_records, m, indices=[3, 1])
-    assert len(sub) == 2 and sub.record(0) is tiny_records[3]
+    # the subset's first scene is record 3, projected onto what VGN reads (its TSDF and grasp table)
+    r0 = sub.record(0)
+    assert len(sub) == 2 and r0.index == tiny_records[3].index
+    assert np.array_equal(r0.tsdf.tsdf, tiny_records[3].tsdf.tsdf)
+    assert np.array_equal(r0.labels.grasps.position, tiny_records[3].labels.grasps.position)
     with pytest.raises(ValueError, match="no scenes"):
         SceneDataset(tiny_records, m, indices=[])
 

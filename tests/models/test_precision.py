@@ -84,7 +84,7 @@ def test_cpu_features_agree_with_proc_cpuinfo():
 
 _STEPS = {"grconvnet": 20, "transcnn": 20, "vgn": 20, "contact_graspnet": 10, "cgt": 10, "sgsin": 10}
 #: decoding thresholds at 0 so that a briefly trained model still predicts (the comparison needs grasps)
-_OPEN = {"grconvnet": {"peak_threshold": 0.0}, "transcnn": {"peak_threshold": 0.0}, "vgn": {"quality_threshold": 0.0, "min_width": -1.0},
+_OPEN = {"grconvnet": {"peak_threshold": 0.0}, "transcnn": {"peak_threshold": 0.0}, "vgn": {"quality_threshold": 0.0, "min_width": -1.0, "min_between": 0},
          "contact_graspnet": {"score_threshold": 0.0}, "cgt": {"score_threshold": 0.0},
          "sgsin": {"graspness_threshold": 0.0, "suction_threshold": 0.0}}
 

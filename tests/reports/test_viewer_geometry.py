@@ -51,7 +51,8 @@ def test_gripper_boxes_follow_the_pose() -> None:
     top = G.gripper_instances(g, [[0.1, 0.2, 0.05]], [[1.0, 0, 0, 0]], [0.04])  # quat x-half-turn = TOP_DOWN
     np.testing.assert_allclose(quat_to_matrix(np.array([1.0, 0, 0, 0])), TOP_DOWN, atol=1e-12)
     assert top.positions[0, 2] > 0.05 + g.root_to_centre  # palm above the finger roots
-    assert top.positions[1, 0] == pytest.approx(0.1 - 0.02 - g.finger_thickness / 2)
+    # the left finger sits on the -x side of the centre, where the spec's box (here Franka's finger mesh) puts it
+    assert top.positions[1, 0] == pytest.approx(0.1 + g.boxes(0.04)[1][2][0], abs=1e-6) and top.positions[1, 0] < 0.08
     with pytest.raises(ValueError, match="must match"):
         G.gripper_instances(g, np.zeros((2, 3)), np.zeros((1, 4)), np.zeros(2))
 
