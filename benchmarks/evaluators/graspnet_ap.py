@@ -28,6 +28,7 @@ the same list handling with our stricter hand and pad-contact judge.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -199,24 +200,30 @@ class GraspNetAP:
                 ranked.append(r)
         if not accs["all"]:
             raise ValueError("graspnet_ap: the test dataset has no scenes")
-        metrics: list[MetricValue] = []
-        mu = list(p.mu)
-        for split, a in accs.items():
-            if not a:
-                continue
-            A = np.stack(a)  # (views, top_k, len(mu))
-            n = len(a)
-            metrics.append(MetricValue("ap", float(A.mean()), split, n))
-            for name, m in (("ap_0.8", 0.8), ("ap_0.4", 0.4)):
-                if any(abs(m - x) < 1e-9 for x in mu):
-                    metrics.append(MetricValue(name, float(A[:, :, [abs(m - x) < 1e-9 for x in mu]].mean()), split, n))
-            for i, m in enumerate(mu):
-                metrics.append(MetricValue(f"ap_mu_{m:.1f}", float(A[:, :, i].mean()), split, n))
-        metrics.append(MetricValue("collision_rate", bad / judged if judged else 0.0, "all", judged))
-        curves = []
-        for i, a in enumerate(accs["all"]):
-            for k in range(p.top_k):
-                curves.append({"view_row": i, "k": k + 1, **{f"p_mu_{m:.1f}": float(a[k, j]) for j, m in enumerate(mu)}})
-        raw = {"views": pd.DataFrame(views), "ranked": pd.concat(ranked, ignore_index=True),
-               "precision_at_k": pd.DataFrame(curves)}
-        return EvalResult(tuple(metrics), raw)
+        return ap_result(accs, p.mu, p.top_k, bad, judged, views, ranked)
+
+
+def ap_result(accs: dict[str, list[np.ndarray]], mu: Sequence[float], top_k: int, bad: int, judged: int,
+              views: list[dict], ranked: list[pd.DataFrame]) -> EvalResult:
+    """The AP metrics of judged views (shared by ``graspnet_ap`` and ``pad_contact_ap``): ``accs`` maps a split to
+    its views' (top_k, len(mu)) accuracy arrays; AP overall, AP0.8 / AP0.4 where those μ are in the list, AP per μ,
+    the share of judged grasps that collide (``bad`` of ``judged``), and per-view precision@k curves."""
+    metrics: list[MetricValue] = []
+    mu = list(mu)
+    for split, a in accs.items():
+        if not a:
+            continue
+        A = np.stack(a)  # (views, top_k, len(mu))
+        n = len(a)
+        metrics.append(MetricValue("ap", float(A.mean()), split, n))
+        for name, m in (("ap_0.8", 0.8), ("ap_0.4", 0.4)):
+            if any(abs(m - x) < 1e-9 for x in mu):
+                metrics.append(MetricValue(name, float(A[:, :, [abs(m - x) < 1e-9 for x in mu]].mean()), split, n))
+        for i, m in enumerate(mu):
+            metrics.append(MetricValue(f"ap_mu_{m:.1f}", float(A[:, :, i].mean()), split, n))
+    metrics.append(MetricValue("collision_rate", bad / judged if judged else 0.0, "all", judged))
+    curves = [{"view_row": i, "k": k + 1, **{f"p_mu_{m:.1f}": float(a[k, j]) for j, m in enumerate(mu)}}
+              for i, a in enumerate(accs["all"]) for k in range(top_k)]
+    raw = {"views": pd.DataFrame(views), "ranked": pd.concat(ranked, ignore_index=True),
+           "precision_at_k": pd.DataFrame(curves)}
+    return EvalResult(tuple(metrics), raw)

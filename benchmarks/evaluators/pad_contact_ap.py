@@ -38,7 +38,8 @@ from graspfactory.benchmarks.evaluators._common import (
 )
 from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k, rank_by_score, top_per_group
 from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
-from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, Output
+from graspfactory.benchmarks.evaluators.graspnet_ap import ap_result
 from graspfactory.factory.core.frames import quat_to_matrix
 
 
@@ -138,25 +139,4 @@ class PadContactAP:
                 ranked.append(r)
         if not accs["all"]:
             raise ValueError("pad_contact_ap: the test dataset has no scenes")
-        metrics: list[MetricValue] = []
-        mu = list(p.mu)
-        for split, a in accs.items():
-            if not a:
-                continue
-            A = np.stack(a)  # (views, top_k, len(mu))
-            n = len(a)
-            metrics.append(MetricValue("ap", float(A.mean()), split, n))
-            for name, m in (("ap_0.8", 0.8), ("ap_0.4", 0.4)):
-                if any(abs(m - x) < 1e-9 for x in mu):
-                    metrics.append(MetricValue(name, float(A[:, :, [abs(m - x) < 1e-9 for x in mu]].mean()), split, n))
-            for i, m in enumerate(mu):
-                metrics.append(MetricValue(f"ap_mu_{m:.1f}", float(A[:, :, i].mean()), split, n))
-        metrics.append(MetricValue("collision_rate", collisions / judged if judged else 0.0, "all", judged))
-        # per-view precision@k curves (views × k, one column per μ) for the reports
-        curves = []
-        for i, a in enumerate(accs["all"]):
-            for k in range(p.top_k):
-                curves.append({"view_row": i, "k": k + 1, **{f"p_mu_{m:.1f}": float(a[k, j]) for j, m in enumerate(mu)}})
-        raw = {"views": pd.DataFrame(views), "ranked": pd.concat(ranked, ignore_index=True),
-               "precision_at_k": pd.DataFrame(curves)}
-        return EvalResult(tuple(metrics), raw)
+        return ap_result(accs, p.mu, p.top_k, collisions, judged, views, ranked)
