@@ -268,13 +268,7 @@ class VGN(FastInference, nn.Module):
         rot = quat_to_matrix(g.quat_xyzw) if len(g) else np.zeros((0, 3, 3))
         label = np.asarray(g.success, bool)
         if train and c.augment_rotate:
-            k = int(rng.integers(4))
-            if k:
-                x = rot90_grid(x, k)
-                centre = np.asarray(grid.origin) + R * vs / 2.0
-                Rz = rotz(k * np.pi / 2)
-                pos = (pos - centre) @ Rz.T + centre
-                rot = Rz @ rot
+            x, pos, rot = _rotate_about_grid_axis(x, pos, rot, grid, int(rng.integers(4)))
         table_z = -float(np.asarray(grid.origin)[2])  # the table top (world z = 0) above the grid's floor, m
         if train and c.augment_shift > 0:
             dz = int(rng.integers(-c.augment_shift, c.augment_shift + 1))
@@ -344,13 +338,7 @@ class VGN(FastInference, nn.Module):
         pos = np.asarray(g.position[row:row + 1], np.float64)
         rot = quat_to_matrix(g.quat_xyzw[row:row + 1])
         if train and c.augment_rotate:
-            k = int(rng.integers(4))
-            if k:
-                x = rot90_grid(x, k)
-                centre = np.asarray(grid.origin) + R * vs / 2.0
-                Rz = rotz(k * np.pi / 2)
-                pos = (pos - centre) @ Rz.T + centre
-                rot = Rz @ rot
+            x, pos, rot = _rotate_about_grid_axis(x, pos, rot, grid, int(rng.integers(4)))
         if train and c.augment_shift > 0:
             kz = int(np.floor((pos[0, 2] - grid.origin[2]) / vs))
             lo, hi = max(-c.augment_shift, -kz), min(c.augment_shift, R - 1 - kz)
@@ -510,6 +498,17 @@ def reach(gripper: str) -> float:
 
     half, c = closing_box(preset(gripper))
     return float(np.linalg.norm(np.abs(c) + half))
+
+
+def _rotate_about_grid_axis(x: np.ndarray, pos: np.ndarray, rot: np.ndarray, grid, k: int
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Turn an encoded grid ``x`` (R, R, R) and its grasps (pos (N, 3) m world, rot (N, 3, 3)) by ``k`` quarter turns
+    about the grid's vertical centre axis (the training augmentation); ``k`` = 0 returns them unchanged."""
+    if not k:
+        return x, pos, rot
+    centre = np.asarray(grid.origin) + grid.resolution * float(grid.voxel_size) / 2.0
+    Rz = rotz(k * np.pi / 2)
+    return rot90_grid(x, k), (pos - centre) @ Rz.T + centre, Rz @ rot
 
 
 def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: np.ndarray, rng: np.random.Generator,
