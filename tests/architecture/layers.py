@@ -38,6 +38,9 @@ CLI_MODULE_NAME = "cli"
 #: Shared test fixtures: may import anything up to orchestration; only tests and ``benchmarks.perf`` import it.
 TESTING = "graspfactory.factory.testing"
 TESTING_USERS = ("graspfactory.benchmarks.perf",)
+#: Packages that are not the product: importable from a checkout (the editable install maps the folders), left out
+#: of the wheel, imported by no product module (``test_layers.py``, ``test_packaging.py``).
+DEV_ONLY = (TESTING, "graspfactory.benchmarks.perf")
 LAYER_NAMES = tuple(name for name, _ in LAYERS)
 #: The ``__init__`` of each repository folder sits in the layer of what it re-exports.
 ROOT_PACKAGES = {"graspfactory.factory": "contracts", "graspfactory.labelers": "labelers",

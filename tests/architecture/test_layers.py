@@ -90,12 +90,14 @@ def test_the_checker_sees_function_body_imports(tmp_path) -> None:
 
 
 def test_pyproject_lists_every_package() -> None:
-    """Every folder with an ``__init__.py`` is installed, under the one root ``graspfactory``."""
+    """Every folder with an ``__init__.py`` is installed, under the one root ``graspfactory``, except the
+    test fixtures and the perf scripts (:data:`layers.DEV_ONLY`), which are not the product."""
     cfg = tomllib.loads((L.ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(cfg["packages"])
     assert all(p.startswith("graspfactory.") for p in listed)
     assert cfg["package-dir"] == {v: k for k, v in L.FOLDERS.items()}
-    want = {m for m, p in L.modules().items() if p.name == "__init__.py"}
+    want = {m for m, p in L.modules().items() if p.name == "__init__.py"
+            and not any(m == d or m.startswith(d + ".") for d in L.DEV_ONLY)}
     assert want == listed, f"missing from pyproject: {sorted(want - listed)}; stale: {sorted(listed - want)}"
 
 
@@ -105,3 +107,11 @@ def test_no_generic_top_level_imports() -> None:
     offenders = [str(p.relative_to(L.ROOT)) for p in L.modules().values() if pat.search(p.read_text())]
     offenders += [str(p.relative_to(L.ROOT)) for p in (L.ROOT / "tests").rglob("*.py") if pat.search(p.read_text())]
     assert not offenders, offenders
+
+
+def test_no_product_module_imports_the_perf_scripts(graph: dict[str, list[L.Import]]) -> None:
+    """``benchmarks/perf`` is not in the wheel, so nothing installed may import it."""
+    perf = "graspfactory.benchmarks.perf"
+    bad = [f"{m}:{i.line} imports {i.imported}" for m, imps in graph.items() for i in imps
+           if (i.imported == perf or i.imported.startswith(perf + ".")) and not m.startswith(perf)]
+    assert not bad, "product modules importing the perf scripts:\n" + "\n".join(sorted(bad))

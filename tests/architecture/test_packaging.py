@@ -51,6 +51,8 @@ def test_wheel_installs_everything_under_one_root(tmp_path: Path) -> None:
     tops = {n.split("/")[0] for n in names if not n.startswith("graspfactory-")}
     assert tops == {"graspfactory"}, tops
     assert "graspfactory/factory/core/frames.py" in names and "graspfactory/models/trainer.py" in names
+    dev = [n for n in names if n.startswith(("graspfactory/factory/testing/", "graspfactory/benchmarks/perf/"))]
+    assert not dev, f"test fixtures or perf scripts in the wheel: {dev[:5]}"
     target = tmp_path / "site"
     zipfile.ZipFile(whl).extractall(target)
     proj = _user_project(tmp_path)
