@@ -155,7 +155,7 @@ def _model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
 
     if not Path(run).exists():
         from graspfactory.models.base import MODELS
-        from graspfactory.models.registry import build_model  # imports the zoo: every family registered
+        from graspfactory.models.registry import build_model  # imports models.families: every family registered
 
         if run in MODELS:
             model = build_model(run, "lite")

@@ -22,6 +22,7 @@ points, so one check serves both sides:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -152,8 +153,6 @@ def closing_stats(grasps: Any, points: np.ndarray, gripper: GripperSpec | None =
 def with_closing_stats(pred: Any, obs: Any, gripper: GripperSpec | None = None) -> Any:
     """``pred`` (``Predictions``) with ``stats["between_fingers"]`` = :func:`closing_stats` of its grasps against
     the observation's points (:func:`observed_points`). Predictions without grasps get ``proposals`` 0."""
-    import dataclasses
-
     if not (dataclasses.is_dataclass(pred) and hasattr(pred, "stats")):
         return pred
     pts, src = observed_points(obs)

@@ -5,7 +5,7 @@ package is imported::
 
     MODELS.add("vgn", build_vgn)          # build_vgn(config: str | dict = "lite") -> nn.Module
 
-:mod:`graspfactory.models.zoo` imports every family; this module imports the zoo, so
+:mod:`graspfactory.models.families` imports every family; this module imports it, so
 :func:`build_model` and :func:`list_models` see all of them. No family imports this module (the
 config base they share is :mod:`graspfactory.models.config`).
 """
@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import graspfactory.models.zoo  # noqa: F401  (registers every family)
+import graspfactory.models.families  # noqa: F401  (registers every family)
 from graspfactory.models.base import MODELS, InputKind
 
 __all__ = ["ModelInfo", "build_model", "count_parameters", "list_models"]

@@ -214,7 +214,7 @@ def attainable_gflops(flops: float, nbytes: float, peak_gflops: float, bandwidth
 
 def flop_counter() -> Any:
     """``FlopCounterMode`` that also counts the ops torch's table leaves out: oneDNN's direct convolution
-    (VGN's fp32 Conv3d), the fused convolution / linear post-op kernels of ``models.fused`` and the CPU
+    (VGN's fp32 Conv3d), the fused convolution / linear post-op kernels of ``models.fused_ops`` and the CPU
     flash-attention kernel of ``scaled_dot_product_attention``."""
     import torch
     from torch.utils.flop_counter import FlopCounterMode, conv_flop_count, sdpa_flop_count
@@ -572,7 +572,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import torch
 
-    import graspfactory.models.zoo  # noqa: F401
+    import graspfactory.models.families  # noqa: F401
     from graspfactory.models.base import MODELS
     from graspfactory.models.registry import build_model
 

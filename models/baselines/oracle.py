@@ -19,6 +19,7 @@ score > 0).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -104,8 +105,6 @@ class OracleBaseline(AnalyticBaseline):
                                "(the benchmark evaluators do this for models with uses_ground_truth = True)")
         spec = oracle_labels_spec(self.config)
         if self.config.physics and getattr(self, "_physics", None) is not None and spec.grasps is not None:
-            import dataclasses
-
             p = dataclasses.replace(self._physics, max_trials=self.config.max_trials)
             spec = dataclasses.replace(spec, grasps=dataclasses.replace(spec.grasps, physics=p))
         return run_labels(spec, self._gripper, self._truth, rng)

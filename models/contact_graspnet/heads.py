@@ -10,13 +10,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from graspfactory.models.pointnet2.modules import _BNLast
+from graspfactory.models.pointnet2.modules import BatchNormLast
 
 from .geometry import gram_schmidt
 
 
 def _branch(cin: int, hidden: int, cout: int, dropout: float) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(cin, hidden, bias=False), _BNLast(hidden), nn.ReLU(inplace=True),
+    return nn.Sequential(nn.Linear(cin, hidden, bias=False), BatchNormLast(hidden), nn.ReLU(inplace=True),
                          nn.Dropout(dropout), nn.Linear(hidden, cout))
 
 

@@ -124,7 +124,7 @@ class SubpixelConvTranspose2d(nn.Module):
 
     def __init__(self, ct: nn.ConvTranspose2d, act: str = "none") -> None:
         super().__init__()
-        from graspfactory.models.fused import FusedConv2d
+        from graspfactory.models.fused_ops import FusedConv2d
 
         s, k = ct.stride[0], ct.kernel_size[0]
         p, op = ct.padding[0], ct.output_padding[0]
@@ -174,7 +174,7 @@ class InferenceResnet(nn.Module):
     """:class:`GenerativeResnet` rewritten for inference (same outputs up to float rounding).
 
     Every BatchNorm folded into the convolution before it (eval statistics); ReLUs and the residual blocks'
-    identity adds fused into the convolutions (``models.fused``: oneDNN post-ops on CPU); the two stride-2
+    identity adds fused into the convolutions (``models.fused_ops``: oneDNN post-ops on CPU); the two stride-2
     transposed convolutions as sub-pixel convolutions (:class:`SubpixelConvTranspose2d`); the last 9×9 stride-1
     transposed convolution as the plain convolution it equals, composed with the four 1-channel 2×2 heads
     (nothing nonlinear lies between them at eval) into one 10×10 convolution to 4 channels (:func:`compose_convs`).
@@ -183,7 +183,7 @@ class InferenceResnet(nn.Module):
 
     def __init__(self, net: GenerativeResnet) -> None:
         super().__init__()
-        from graspfactory.models.fused import FusedConv2d
+        from graspfactory.models.fused_ops import FusedConv2d
         from graspfactory.models.precision import fold_batchnorm
 
         s, d = net.stem, net.decoder

@@ -2,7 +2,7 @@
 the Contact-GraspNet backbone. Sampling and neighbour search run on ``fpsample`` / ``scipy.spatial.cKDTree``
 for CPU tensors and on batched torch ops elsewhere (see :mod:`.ops`)."""
 
-from .modules import FeaturePropagation, SetAbstractionMSG, SharedMLP
+from .modules import BatchNormLast, FeaturePropagation, SetAbstractionMSG, SharedMLP
 from .ops import (
     ball_query,
     ball_query_multi,
@@ -13,5 +13,5 @@ from .ops import (
     three_nn,
 )
 
-__all__ = ["FeaturePropagation", "SetAbstractionMSG", "SharedMLP", "ball_query", "ball_query_multi",
+__all__ = ["BatchNormLast", "FeaturePropagation", "SetAbstractionMSG", "SharedMLP", "ball_query", "ball_query_multi",
            "farthest_point_sample", "index_points", "knn", "three_interpolate", "three_nn"]

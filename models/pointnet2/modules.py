@@ -25,7 +25,7 @@ class SharedMLP(nn.Module):
             layers.append(nn.Linear(channels[i], channels[i + 1], bias=not (bn and act)))
             if act:
                 if bn:
-                    layers.append(_BNLast(channels[i + 1]))
+                    layers.append(BatchNormLast(channels[i + 1]))
                 layers.append(nn.ReLU(inplace=True))
         self.net = nn.Sequential(*layers)
         self.out_channels = channels[-1]
@@ -38,7 +38,7 @@ class SharedMLP(nn.Module):
         while i < len(layers):
             w, b = layers[i].weight, layers[i].bias
             i += 1
-            if i < len(layers) and isinstance(layers[i], _BNLast):
+            if i < len(layers) and isinstance(layers[i], BatchNormLast):
                 bn = layers[i]
                 scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
                 w = w * scale[:, None]
@@ -53,9 +53,9 @@ class SharedMLP(nn.Module):
     def _run(x: torch.Tensor, layers: list, max_dim: int | None, first_done: bool = True) -> torch.Tensor:
         """Inference: the fused ``layers`` on x (..., C), the first one already applied (its pre-activation
         output is x) unless ``first_done`` is False; with ``max_dim`` the max over that axis of the output.
-        Each layer is one matmul with its ReLU fused (``models.fused``), in x's dtype; the last ReLU runs
+        Each layer is one matmul with its ReLU fused (``models.fused_ops``), in x's dtype; the last ReLU runs
         after the max (ReLU commutes with max) on the smaller tensor."""
-        from graspfactory.models.fused import linear_act
+        from graspfactory.models.fused_ops import linear_act
 
         n = len(layers)
         for j, (w, b, act) in enumerate(layers):
@@ -131,8 +131,11 @@ def _compute_dtype(x: torch.Tensor) -> torch.dtype:
     return x.dtype if x.is_floating_point() else torch.float32
 
 
-class _BNLast(nn.BatchNorm1d):
-    """BatchNorm over the last axis of a tensor of any rank (statistics over all other axes)."""
+class BatchNormLast(nn.BatchNorm1d):
+    """BatchNorm over the last axis of a tensor of any rank: x (..., C) float, normalised per channel C with
+    statistics over all other axes; same shape and dtype out. The channel-last layout of the point MLPs here
+    (``SharedMLP``) and of the heads that reuse it (``models.sgsin``, ``models.contact_graspnet``), where
+    ``nn.BatchNorm1d`` wants (N, C) or (N, C, L)."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
         shape = x.shape

@@ -30,7 +30,7 @@ from graspfactory.models.base import GraspPredictions, InputKind, Observation, P
 from graspfactory.models.config import ModelConfig, resolve_config
 from graspfactory.models.data import sample_point_indices
 from graspfactory.models.pointnet2 import SharedMLP, farthest_point_sample, index_points, knn
-from graspfactory.models.pointnet2.modules import _BNLast
+from graspfactory.models.pointnet2.modules import BatchNormLast
 from graspfactory.models.precision import FastInference, to_float32
 from graspfactory.models.ptv3 import voxelize_points
 
@@ -132,7 +132,7 @@ class CropMLP(nn.Module):
         super().__init__()
         self.w_xyz = nn.Linear(3, mlp[0], bias=False)
         self.w_feat = nn.Linear(feat_channels, mlp[0], bias=False)
-        self.post = nn.Sequential(_BNLast(mlp[0]), nn.ReLU(inplace=True))
+        self.post = nn.Sequential(BatchNormLast(mlp[0]), nn.ReLU(inplace=True))
         self.rest = SharedMLP(list(mlp)) if len(mlp) > 1 else nn.Identity()
 
     def forward(self, local: torch.Tensor, feats: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:

@@ -17,13 +17,14 @@ Its quality is GraspNet's 1.1 − μ clipped to [0.1, 1] (1 when the table has n
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from graspfactory.factory.core.frames import quat_to_matrix
+from graspfactory.factory.core.frames import matrix_to_quat, quat_to_matrix
 from graspfactory.factory.core.payloads import SceneRecord
 
 from .views import inplane_angle
@@ -144,10 +145,6 @@ def rotate_record_z(record: SceneRecord, angle: float, centre: np.ndarray) -> Sc
     """The record turned by ``angle`` (rad) about the vertical axis through ``centre`` (3,) m world:
     cloud points and normals, grasp poses and contacts, suction points and normals (training augmentation;
     gravity and the table stay where they are). Views, TSDF and scene state are left as they are."""
-    import dataclasses
-
-    from graspfactory.factory.core.frames import matrix_to_quat
-
     c, s = math.cos(angle), math.sin(angle)
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     ctr = np.asarray(centre, np.float64)

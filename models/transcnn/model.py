@@ -100,13 +100,13 @@ class TransformerBlock(nn.Module):
 
 class InferenceBlock(nn.Module):
     """:class:`TransformerBlock` for inference (same result up to float rounding): qkv, the output projection
-    + residual add, FFN-in + GELU and FFN-out + residual add each one oneDNN kernel on CPU (``models.fused``);
+    + residual add, FFN-in + GELU and FFN-out + residual add each one oneDNN kernel on CPU (``models.fused_ops``);
     the attention reads q, k, v as strided views of the qkv output and writes (B, N, H, d), so the head merge
     is a view. Tokens (B, N, D)."""
 
     def __init__(self, blk: TransformerBlock) -> None:
         super().__init__()
-        from graspfactory.models.fused import FusedLinear
+        from graspfactory.models.fused_ops import FusedLinear
 
         self.heads = blk.heads
         self.qkv, self.proj = FusedLinear(blk.qkv), FusedLinear(blk.proj)
@@ -180,7 +180,7 @@ class InferenceFront(nn.Module):
 
     def __init__(self, front: TransformerFront) -> None:
         super().__init__()
-        from graspfactory.models.fused import FusedLinear
+        from graspfactory.models.fused_ops import FusedLinear
 
         p, c = front.patch, front.channels
         self.patch, self.grid, self.channels = p, front.grid, c

@@ -19,7 +19,7 @@ import numpy as np
 
 from graspfactory.factory.core.frames import quat_to_matrix
 from graspfactory.factory.core.payloads import GraspOutcome, Sampler, SceneRecord
-from graspfactory.labelers.gripper import GripperSpec
+from graspfactory.labelers.gripper import GripperSpec, preset
 from graspfactory.reports.viewer import geometry as G
 
 #: (8, 3) uint8 object colours (muted, none of them the outcome green / red), cycled by object index.
@@ -280,7 +280,6 @@ def spec_gripper(spec: dict[str, Any] | None, where: str = "") -> GripperSpec:
     import pathlib
 
     from graspfactory.factory.core.errors import Ctx
-    from graspfactory.labelers.gripper import preset
     from graspfactory.labelers.spec import parse_gripper
 
     node = (spec or {}).get("gripper")

@@ -16,7 +16,7 @@ from graspfactory.benchmarks.perf.models_latency import (
     layer_rows,
     stream_bandwidth,
 )
-from graspfactory.models.fused import conv2d_act, linear_act, linear_add
+from graspfactory.models.fused_ops import conv2d_act, linear_act, linear_add
 
 torch.set_num_threads(1)
 

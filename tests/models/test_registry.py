@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-import graspfactory.models.zoo  # noqa: F401  (registers every family)
+import graspfactory.models.families  # noqa: F401  (registers every family)
 from graspfactory.factory.core.registry import RegistryError
 from graspfactory.models.base import MODELS, GraspModel, InputKind, Observation, Predictions
 from graspfactory.models.config import coerce_value

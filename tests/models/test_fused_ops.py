@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from graspfactory.models.fused import FusedConv2d, FusedLinear, conv2d_act, linear_act, linear_add
+from graspfactory.models.fused_ops import FusedConv2d, FusedLinear, conv2d_act, linear_act, linear_add
 from graspfactory.models.grconvnet.network import (
     GenerativeResnet,
     InferenceResnet,
