@@ -105,7 +105,7 @@ class Predictions:
     #: requested, precision, device_type, channels_last, reason, cpu, cpu_flags); empty when not recorded
     provenance: dict[str, Any] = field(default_factory=dict)
     #: summaries of the predictions against the observation, computed by the common predict path
-    #: (``models.precision.predict``): ``"between_fingers"`` = ``models.closing.ClosingStats.to_dict()`` (how many
+    #: (``models.precision.predict_with_plan``): ``"between_fingers"`` = ``models.closing.ClosingStats.to_dict()`` (how many
     #: grasp proposals hold any observed object point between the fingers); empty when not computed
     stats: dict[str, Any] = field(default_factory=dict)
 
@@ -139,7 +139,7 @@ class GraspModel(Protocol):
         """Decoded predictions for one observation, in the project grasp frame, world coordinates.
 
         The learned families also take ``precision="auto" | "fp32" | "bf16" | "fp16"`` (see
-        :mod:`graspfactory.models.precision`; call ``models.precision.predict(model, obs, precision)`` to
+        :mod:`graspfactory.models.precision`; call ``models.precision.predict_with_plan(model, obs, precision)`` to
         cover every model alike) and record the plan in ``Predictions.provenance``."""
         ...
 

@@ -13,9 +13,13 @@ import json
 import logging
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from graspfactory.factory.core.tables import ColumnTable
+    from graspfactory.models.base import Predictions
 
 log = logging.getLogger(__name__)
 
@@ -139,8 +143,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def predictions_to_dict(pred: Any) -> dict[str, Any]:
-    def table(t: Any) -> list[dict[str, Any]]:
+def predictions_to_dict(pred: Predictions) -> dict[str, Any]:
+    """``pred`` as JSON-ready lists: one dict per row of each table (grasps, suction, rectangles), plus the
+    chosen effector, the provenance and the stats."""
+
+    def table(t: ColumnTable) -> list[dict[str, Any]]:
         cols = t.to_columns()
         return [{k: np.asarray(v[i]).tolist() for k, v in cols.items()} for i in range(len(t))]
 
@@ -169,7 +176,7 @@ def _model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
 def cmd_predict(args: argparse.Namespace) -> int:
     from graspfactory.models.base import Observation
     from graspfactory.models.data import open_source
-    from graspfactory.models.precision import predict
+    from graspfactory.models.precision import predict_with_plan
     from graspfactory.models.trainer import CheckpointError
 
     try:
@@ -182,8 +189,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
             raise IndexError(f"--view {args.view} out of range: the scene has {record.views.num_views} views")
         from graspfactory.models.closing import dataset_gripper
 
-        pred = predict(model, Observation.from_record(record, view=args.view), getattr(args, "precision", "auto"),
-                       stats=True, gripper=dataset_gripper(ds))
+        pred = predict_with_plan(model, Observation.from_record(record, view=args.view),
+                                 getattr(args, "precision", "auto"), stats=True, gripper=dataset_gripper(ds))
         if args.png:
             render_png(record, args.view, pred, Path(args.png), title=f"{ck['model_name']} scene {args.scene}")
     except (CheckpointError, *USER_ERRORS) as e:

@@ -14,7 +14,7 @@ points, so one check serves both sides:
 
 * at prediction time, what the observation saw (the fused cloud and the TSDF's voxels just behind an observed
   surface), above the table (:func:`observed_points`): what :func:`closing_stats` reports for every model's ``predict`` in
-  ``Predictions.stats["between_fingers"]`` (``models.precision.predict`` attaches it, so the CLI, the benchmark
+  ``Predictions.stats["between_fingers"]`` (``models.precision.predict_with_plan`` attaches it, so the CLI, the benchmark
   evaluators and every family get it alike);
 * in tests and analyses, the **true** surface: ``labelers.scene.SceneGeometry(state).dense_samples`` (objects
   only, about one point per 2 mm²), via :func:`true_points`.

@@ -20,7 +20,7 @@ is recorded in the predictions' provenance (``Predictions.provenance``) so a ben
 Models get the machinery from :class:`FastInference` (a mixin of ``nn.Module`` models): ``infer(batch,
 precision)`` runs ``forward`` in eval mode under the plan and returns float32 outputs;
 ``inference(precision)`` is the same as a context manager for models whose decoding runs more network
-parts. :func:`predict` is the entry point for callers that hold any :class:`~graspfactory.models.base.GraspModel`
+parts. :func:`predict_with_plan` is the entry point for callers that hold any :class:`~graspfactory.models.base.GraspModel`
 (the benchmark runner, the CLI): it passes ``precision`` to models that take it and records fp32 for the
 others.
 
@@ -42,12 +42,16 @@ import platform
 import weakref
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
+if TYPE_CHECKING:
+    from graspfactory.labelers.gripper import GripperSpec
+    from graspfactory.models.base import GraspModel, Observation, Predictions
+
 __all__ = ["PRECISIONS", "POSITION_TOLERANCE_M", "SCORE_TOLERANCE", "FastInference", "PrecisionPlan", "cpu_features",
-           "fold_batchnorm", "predict", "resolve_precision", "to_float32"]
+           "fold_batchnorm", "predict_with_plan", "resolve_precision", "to_float32"]
 
 #: accepted values of ``--precision`` / ``precision=``
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
@@ -332,7 +336,7 @@ class FastInference:
             with torch.autocast(plan.device_type, enabled=False):
                 return to_float32(net.forward(batch))
 
-    def with_provenance(self, pred: Any) -> Any:
+    def with_provenance(self, pred: Predictions) -> Predictions:
         """``pred`` (Predictions) with the latest plan recorded in ``provenance``."""
         plan = self.last_plan
         if plan is None:
@@ -340,15 +344,17 @@ class FastInference:
         return dataclasses.replace(pred, provenance={**pred.provenance, **plan.provenance()})
 
 
-def _takes_precision(model: Any) -> bool:
+def _takes_precision(model: GraspModel) -> bool:
     try:
         return "precision" in inspect.signature(model.predict).parameters
     except (TypeError, ValueError):
         return False
 
 
-def predict(model: Any, obs: Any, precision: str | None = "auto", *, stats: bool = False, gripper: Any = None) -> Any:
-    """``model.predict(obs)`` in ``precision`` (see module doc), the plan recorded in ``provenance``.
+def predict_with_plan(model: GraspModel, obs: Observation, precision: str | None = "auto", *, stats: bool = False,
+                      gripper: GripperSpec | None = None) -> Predictions:
+    """``model.predict(obs)`` in ``precision`` (see module doc), the resolved plan recorded in ``provenance`` —
+    what this adds to the model's own ``predict``.
 
     A model whose ``predict`` takes no ``precision`` (an analytic baseline, a third-party model) runs as it is,
     recorded as fp32; asking such a model for bf16 / fp16 explicitly raises ``ValueError``.
@@ -358,7 +364,7 @@ def predict(model: Any, obs: Any, precision: str | None = "auto", *, stats: bool
     Franka hand; :func:`graspfactory.models.closing.with_closing_stats`). The CLI's ``predict`` and the benchmark
     evaluators ask for it; timing loops leave it off (it is not part of a model's latency).
     """
-    pred = _predict(model, obs, precision)
+    pred = _predict_in_plan(model, obs, precision)
     if stats:
         from graspfactory.models.closing import with_closing_stats
 
@@ -366,7 +372,8 @@ def predict(model: Any, obs: Any, precision: str | None = "auto", *, stats: bool
     return pred
 
 
-def _predict(model: Any, obs: Any, precision: str | None) -> Any:
+def _predict_in_plan(model: GraspModel, obs: Observation, precision: str | None) -> Predictions:
+    """``model.predict`` with ``precision`` when it takes one; else the plain call, recorded as fp32."""
     if _takes_precision(model):
         return model.predict(obs, precision=precision)
     req = "auto" if precision is None else str(precision).lower()

@@ -50,7 +50,7 @@ def predict(model: Any, obs: Observation, truth: SceneRecord | None, gripper: Gr
     path), first handing the true scene to a model with ``uses_ground_truth`` (the oracle). The predictions carry
     ``stats["between_fingers"]``: the share of grasp proposals with an observed object point between the fingers of
     ``gripper`` (``models.closing``)."""
-    from graspfactory.models.precision import predict as predict_in
+    from graspfactory.models.precision import predict_with_plan as predict_in
 
     if getattr(model, "uses_ground_truth", False):
         if truth is None:

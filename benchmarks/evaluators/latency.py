@@ -74,8 +74,8 @@ def matmul_gflops(dtype: str, n: int = 512, repeats: int = 5, device: str = "cpu
 
 
 def _predict(model: Any, obs: Any, precision: str) -> Any:
-    from graspfactory.models.precision import predict
-    return predict(model, obs, precision)
+    from graspfactory.models.precision import predict_with_plan
+    return predict_with_plan(model, obs, precision)
 
 
 @EVALUATORS.register("latency")

@@ -388,7 +388,7 @@ def measure(name: str, preset: str, device: str, repeats: int, threads: int, bat
 
     from graspfactory.models.base import InputKind, Observation
     from graspfactory.models.data import collate, sample_rng, to_device
-    from graspfactory.models.precision import predict
+    from graspfactory.models.precision import predict_with_plan
     from graspfactory.models.registry import build_model, count_parameters
 
     torch.set_num_threads(threads)
@@ -460,7 +460,7 @@ def measure(name: str, preset: str, device: str, repeats: int, threads: int, bat
                        effective_roofline=float("nan"), intensity=float("nan"), attainable_gflops=float("nan"),
                        of_attainable=float("nan"), bandwidth_gbs=float("nan"), cache_bandwidth_gbs=float("nan"),
                        attainable_cached_gflops=float("nan"))
-        tp = _times_ms(lambda p=prec: predict(model, obs, p), max(3, repeats // 4), warmup=1, sync=sync)
+        tp = _times_ms(lambda p=prec: predict_with_plan(model, obs, p), max(3, repeats // 4), warmup=1, sync=sync)
         row["predict_ms"], row["predict_min_ms"] = statistics.median(tp), min(tp)
         goal = GOALS_MS.get((name, preset)) if not overrides else None
         row["goal_ms"], row["goal_of"] = (goal if goal else (float("nan"), ""))

@@ -44,14 +44,14 @@ def _predict(run: str, url: str, scene: int, view: int, precision: str) -> tuple
     from graspfactory.factory.store import open_dataset
     from graspfactory.models.base import Observation
     from graspfactory.models.cli import _model_for_predict
-    from graspfactory.models.precision import predict
+    from graspfactory.models.precision import predict_with_plan
     from graspfactory.reports.viewer.scene import prediction_layer
 
     model, ck = _model_for_predict(run)
     rec = open_dataset(url).by_scene_index(scene)
     if rec.views.num_views and not 0 <= view < rec.views.num_views:
         raise ViewUsageError(f"--view {view} out of range: the scene has {rec.views.num_views} views")
-    pred = predict(model, Observation.from_record(rec, view=view), precision)
+    pred = predict_with_plan(model, Observation.from_record(rec, view=view), precision)
     g = pred.grasps
     label = f"{ck.get('model_name', run)}" + (f" step {ck['step']}" if ck.get("step") else "")
     return prediction_layer(g.position, g.quat_xyzw, g.width, g.score), label

@@ -37,7 +37,7 @@ class TopScore:
         import pandas as pd
 
         from graspfactory.models.base import Observation
-        from graspfactory.models.precision import predict
+        from graspfactory.models.precision import predict_with_plan
 
         if ctx.params.sleep_s:
             time.sleep(ctx.params.sleep_s)
@@ -45,7 +45,7 @@ class TopScore:
         for i in range(len(ctx.dataset)):
             rec = ctx.dataset[i]
             view = int(ctx.rng.integers(rec.views.num_views))
-            pred = predict(ctx.model, Observation.from_record(rec, view), ctx.precision).grasps
+            pred = predict_with_plan(ctx.model, Observation.from_record(rec, view), ctx.precision).grasps
             n = len(pred)
             counts.append(n)
             tops.append(float(pred.score[0]) if n else 0.0)

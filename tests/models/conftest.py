@@ -162,7 +162,7 @@ def round_trip(tmp_path):
 
 def _between_fingers(pred, record, view: int = 0):
     """(observed, true) ``models.closing.ClosingStats`` of ``pred.grasps`` on ``record``: against what its observation
-    saw (the stats ``models.precision.predict(..., stats=True)`` attaches) and against the true object surfaces."""
+    saw (the stats ``models.precision.predict_with_plan(..., stats=True)`` attaches) and against the true object surfaces."""
     from graspfactory.models.base import Observation
     from graspfactory.models.closing import closing_stats, observed_points, true_points, with_closing_stats
 

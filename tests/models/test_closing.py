@@ -111,15 +111,15 @@ def test_labels_of_the_synthetic_box_scene_agree_with_the_check(box_record):
 
 
 def test_precision_predict_attaches_the_stats_for_every_model(box_record):
-    from graspfactory.models.precision import predict
+    from graspfactory.models.precision import predict_with_plan
     from graspfactory.models.registry import build_model
 
     obs = Observation.from_record(box_record)
     for name in ("antipodal", "random"):
-        pred = predict(build_model(name), obs, "auto", stats=True, gripper=G)
+        pred = predict_with_plan(build_model(name), obs, "auto", stats=True, gripper=G)
         st = pred.stats["between_fingers"]
         assert st["proposals"] == len(pred.grasps) > 0 and 0.0 <= st["share"] <= 1.0
-        assert predict(build_model(name), obs, "auto").stats == {}  # off for timing loops
+        assert predict_with_plan(build_model(name), obs, "auto").stats == {}  # off for timing loops
 
 
 def test_dataset_gripper():

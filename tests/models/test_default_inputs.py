@@ -15,7 +15,7 @@ import torch
 
 from graspfactory.factory.testing.scenes import synthetic_library, synthetic_records
 from graspfactory.models.base import MODELS, Observation
-from graspfactory.models.precision import predict
+from graspfactory.models.precision import predict_with_plan
 from graspfactory.models.registry import build_model
 
 
@@ -44,7 +44,7 @@ def test_default_config_trains_and_predicts_on_depth_only_data(name, depth_only_
         res = train(name, url, tmp_path / name, steps=1, progress=False, overrides={"train.batch_size": 1})
     assert res.step == 1
     model, _ = load_model(tmp_path / name)
-    pred = predict(model, Observation.from_record(recs[0]), "auto")
+    pred = predict_with_plan(model, Observation.from_record(recs[0]), "auto")
     assert pred.provenance["precision"] in ("fp32", "bf16")
     assert any("training on input" in r.getMessage() for r in caplog.records)
     if name == "transcnn":  # the lite preset keeps the paper's RGB input: it must fall back to depth, loudly
