@@ -452,7 +452,7 @@ def _dataset_records(url: str, scenes: int) -> tuple[list, Any, Any]:
 
 
 def _recipe_records(name: str, scenes: int, overrides: list[str]) -> tuple[list, Any, Any, int]:
-    from graspfactory.benchmarks.perf.labelers_throughput import shipped_records
+    from graspfactory.benchmarks.perf.label_studies import shipped_records
     from graspfactory.labelers import run_labels
 
     spec, bare = shipped_records(max(scenes, 1), name, tuple(overrides))

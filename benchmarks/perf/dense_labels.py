@@ -6,7 +6,7 @@
         [--scene-masks] [--no-reference]
 
 Builds the first ``--scenes`` scenes of ``scene_specs/graspnet-tabletop.yaml`` as the pipeline builds them (its own
-sources, scaling and CoACD decomposition, cached on disk; ``benchmarks.perf.labelers_throughput.shipped_records``)
+sources, scaling and CoACD decomposition, cached on disk; ``benchmarks.perf.label_studies.shipped_records``)
 and labels each distinct object they hold with GraspNet's grid (300 views × 12 angles × 4 depths, points on a 5 mm
 grid of the true surface, the ``graspnet`` gripper, production :class:`labelers.dense.DenseConfig`). Per object it
 prints: points, seconds (measured per point, × points), the share of cells in self collision, the share with a
@@ -98,7 +98,7 @@ def scene_masks(rec: Any, labels: dict[str, Any], gripper: Any, reference: bool 
 
 def run(scenes: int, max_points: int, objects: int, only: str = "", masks: bool = False,
         reference: bool = True) -> list[dict[str, Any]]:
-    from graspfactory.benchmarks.perf.labelers_throughput import shipped_records
+    from graspfactory.benchmarks.perf.label_studies import shipped_records
     from graspfactory.labelers.dense import DenseConfig, dense_object_labels, object_points
     from graspfactory.labelers.gripper import preset
 

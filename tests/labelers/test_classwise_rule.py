@@ -1,10 +1,10 @@
-"""``benchmarks.perf.labelers_throughput.classwise_friction_rule``: the per-contact-class μ* threshold the agreement
+"""``benchmarks.perf.label_studies.classwise_friction_rule``: the per-contact-class μ* threshold the agreement
 report fits on some scenes and scores on the others (issue 11's diagnostic of how far an analytic label that
 knows where the pads meet the object could get). Synthetic trials with known rules."""
 
 import numpy as np
 
-from graspfactory.benchmarks.perf.labelers_throughput import classwise_friction_rule
+from graspfactory.benchmarks.perf.label_studies import classwise_friction_rule
 
 
 def _trials(n_scenes: int = 10, per: int = 20, seed: int = 0):

@@ -37,7 +37,7 @@ def _record(width: float):
 
 
 def test_an_exported_box_grasp_is_good_by_graspnets_gripper(tmp_path, franka):
-    from graspfactory.benchmarks.perf.labelers_throughput import graspnet_export_check
+    from graspfactory.benchmarks.perf.label_studies import graspnet_export_check
 
     graspnet.export_graspnet([_record(0.05)], tmp_path / "fit")
     arr = np.load(tmp_path / "fit" / "grasps" / "scene_0000" / "realsense" / "0000.npy")
