@@ -171,99 +171,108 @@ def _best(fn, repeat: int):  # noqa: ANN001, ANN202
     return best, out
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scale", type=float, default=1.0, help="multiply the synthetic input sizes")
-    ap.add_argument("--repeat", type=int, default=2, help="best of N timings")
-    ap.add_argument("--keep", type=Path, default=None, help="generate into this folder and keep it")
-    args = ap.parse_args(argv)
+#: one printed row: format, step, scenes, grasps, best seconds, bytes read (imports) or written (exports)
+Row = tuple[str, str, int, int, float, int]
 
+
+def _count(recs: list) -> tuple[int, int]:
+    """(scenes, grasps) of imported records."""
+    return len(recs), sum(len(r.labels.grasps) for r in recs)
+
+
+def _make_inputs(tmp: Path, sc: float, rng: np.random.Generator) -> tuple[Path, Path, Path, Path]:
+    """Synthetic GraspNet, ACRONYM, VGN and Contact-GraspNet inputs under ``tmp``, sized by the scale ``sc``."""
+    gn = tmp / "graspnet"
+    make_graspnet(gn, scenes=max(1, int(2 * sc)), views=max(1, int(8 * sc)), objects=3, points=max(2, int(60 * sc)), rng=rng)
+    acr = tmp / "acronym"
+    make_acronym(acr, objects=max(1, int(8 * sc)), grasps=2000, rng=rng)
+    vg = tmp / "vgn"
+    make_vgn(vg, scenes=max(1, int(40 * sc)), grasps=120, rng=rng)
+    cg = tmp / "cgn"
+    make_cgn(cg, scenes=max(1, int(20 * sc)), objects=8, grasps=100, rng=rng)
+    return gn, acr, vg, cg
+
+
+def _decode_only(gn: Path) -> None:
+    """Decode every PNG, npz and .mat file under ``gn`` and nothing else (the floor of the GraspNet import)."""
+    import scipy.io
+    from PIL import Image
+
+    for p in sorted(gn.rglob("*")):
+        if p.suffix == ".png":
+            np.asarray(Image.open(p))
+        elif p.suffix == ".npz":
+            with np.load(p) as z:
+                for k in z.files:
+                    z[k]
+        elif p.suffix == ".mat":
+            scipy.io.loadmat(p)
+
+
+def _time_graspnet_import(gn: Path, repeat: int, rows: list[Row]) -> list:
+    """GraspNet import, capped at 2000 grasps per object, and decode-only; appends their rows, returns the
+    uncapped import's records."""
+    from graspfactory.factory.converters import graspnet
+
+    stats: dict = {}
+
+    def gn_import(cap: int | None = None) -> list:
+        stats.clear()
+        if cap is None:
+            return list(graspnet.import_graspnet(gn, fric_max=0.4, stats=stats))
+        return list(graspnet.import_graspnet(gn, fric_max=0.4, stats=stats, max_grasps_per_object=cap))
+
+    t, recs = _best(gn_import, repeat)
+    rows.append(("graspnet", "import", *_count(recs), t, stats["bytes_read"]))
+    gn_recs = recs
+    t, recs = _best(lambda: gn_import(2000), repeat)
+    rows.append(("graspnet", "import (≤2000/object)", *_count(recs), t, stats["bytes_read"]))
+    t_dec, _ = _best(lambda: _decode_only(gn), repeat)
+    rows.append(("graspnet", "decode-only", len(gn_recs), 0, t_dec,
+                 sum(p.stat().st_size for p in gn.rglob("*") if p.suffix in (".png", ".npz", ".mat"))))
+    return gn_recs
+
+
+def _time_other_imports(acr: Path, vg: Path, cg: Path, repeat: int, rows: list[Row]) -> tuple[list, list, list]:
+    """ACRONYM (with and without contacts), VGN and Contact-GraspNet imports; appends their rows, returns the
+    records of ACRONYM (with contacts), VGN and Contact-GraspNet."""
+    from graspfactory.factory.converters import acronym, contact_graspnet, vgn
+
+    t, recs = _best(lambda: acronym.import_acronym(acr / "grasps", acr), repeat)
+    rows.append(("acronym", "import", *_count(recs), t, _dir_bytes(acr)))
+    acr_recs = recs
+    t, recs = _best(lambda: acronym.import_acronym(acr / "grasps", acr, contacts=False), repeat)
+    rows.append(("acronym", "import (no contacts)", *_count(recs), t, _dir_bytes(acr)))
+    t, recs = _best(lambda: vgn.import_vgn(vg), repeat)
+    rows.append(("vgn", "import", *_count(recs), t, _dir_bytes(vg)))
+    vgn_recs = recs
+    t, recs = _best(lambda: contact_graspnet.import_contact_graspnet(cg, cg), repeat)
+    rows.append(("contact-graspnet", "import", *_count(recs), t, _dir_bytes(cg)))
+    return acr_recs, vgn_recs, recs
+
+
+def _time_exports(tmp: Path, recs_by_format: dict[str, list], repeat: int, rows: list[Row]) -> None:
+    """Each exporter writing its format's imported records back out under ``tmp``; appends their rows."""
     from graspfactory.factory.converters import acronym, contact_graspnet, graspnet, vgn
 
-    rng = np.random.default_rng(0)
-    tmp = Path(tempfile.mkdtemp(prefix="gf-convert-bench-")) if args.keep is None else args.keep
-    sc = args.scale
-    rows: list[tuple[str, str, int, int, float, int]] = []
-    try:
-        gn = tmp / "graspnet"
-        make_graspnet(gn, scenes=max(1, int(2 * sc)), views=max(1, int(8 * sc)), objects=3, points=max(2, int(60 * sc)), rng=rng)
-        acr = tmp / "acronym"
-        make_acronym(acr, objects=max(1, int(8 * sc)), grasps=2000, rng=rng)
-        vg = tmp / "vgn"
-        make_vgn(vg, scenes=max(1, int(40 * sc)), grasps=120, rng=rng)
-        cg = tmp / "cgn"
-        make_cgn(cg, scenes=max(1, int(20 * sc)), objects=8, grasps=100, rng=rng)
+    exporters = {"graspnet": graspnet.export_graspnet, "acronym": acronym.export_acronym, "vgn": vgn.export_vgn,
+                 "contact-graspnet": contact_graspnet.export_contact_graspnet}
+    for name, fn in exporters.items():
+        recs = recs_by_format[name]
 
-        def count(recs):  # noqa: ANN001, ANN202
-            return len(recs), sum(len(r.labels.grasps) for r in recs)
+        def run(fn=fn, recs=recs, name=name):  # noqa: ANN001, ANN202
+            d = tmp / f"out-{name}"
+            shutil.rmtree(d, ignore_errors=True)
+            fn(recs, d)
+            return d
 
-        stats: dict = {}
+        t, d = _best(run, repeat)
+        rows.append((name, "export", *_count(recs), t, _dir_bytes(d)))
 
-        def gn_import():  # noqa: ANN202
-            stats.clear()
-            return list(graspnet.import_graspnet(gn, fric_max=0.4, stats=stats))
 
-        t, recs = _best(gn_import, args.repeat)
-        rows.append(("graspnet", "import", *count(recs), t, stats["bytes_read"]))
-        gn_recs = recs
-
-        def gn_import_capped():  # noqa: ANN202
-            stats.clear()
-            return list(graspnet.import_graspnet(gn, fric_max=0.4, stats=stats, max_grasps_per_object=2000))
-
-        t, recs = _best(gn_import_capped, args.repeat)
-        rows.append(("graspnet", "import (≤2000/object)", *count(recs), t, stats["bytes_read"]))
-
-        def decode_only():  # noqa: ANN202
-            import scipy.io
-            from PIL import Image
-
-            for p in sorted(gn.rglob("*")):
-                if p.suffix == ".png":
-                    np.asarray(Image.open(p))
-                elif p.suffix == ".npz":
-                    with np.load(p) as z:
-                        for k in z.files:
-                            z[k]
-                elif p.suffix == ".mat":
-                    scipy.io.loadmat(p)
-            return None
-
-        t_dec, _ = _best(decode_only, args.repeat)
-        rows.append(("graspnet", "decode-only", len(gn_recs), 0, t_dec,
-                     sum(p.stat().st_size for p in gn.rglob("*") if p.suffix in (".png", ".npz", ".mat"))))
-
-        t, recs = _best(lambda: acronym.import_acronym(acr / "grasps", acr), args.repeat)
-        rows.append(("acronym", "import", *count(recs), t, _dir_bytes(acr)))
-        acr_recs = recs
-        t, recs = _best(lambda: acronym.import_acronym(acr / "grasps", acr, contacts=False), args.repeat)
-        rows.append(("acronym", "import (no contacts)", *count(recs), t, _dir_bytes(acr)))
-        t, recs = _best(lambda: vgn.import_vgn(vg), args.repeat)
-        rows.append(("vgn", "import", *count(recs), t, _dir_bytes(vg)))
-        vgn_recs = recs
-        t, recs = _best(lambda: contact_graspnet.import_contact_graspnet(cg, cg), args.repeat)
-        rows.append(("contact-graspnet", "import", *count(recs), t, _dir_bytes(cg)))
-        cgn_recs = recs
-
-        for name, fn, recs in (
-            ("graspnet", graspnet.export_graspnet, gn_recs),
-            ("acronym", acronym.export_acronym, acr_recs),
-            ("vgn", vgn.export_vgn, vgn_recs),
-            ("contact-graspnet", contact_graspnet.export_contact_graspnet, cgn_recs),
-        ):
-            def run(fn=fn, recs=recs, name=name):  # noqa: ANN001, ANN202
-                d = tmp / f"out-{name}"
-                shutil.rmtree(d, ignore_errors=True)
-                fn(recs, d)
-                return d
-
-            t, d = _best(run, args.repeat)
-            rows.append((name, "export", *count(recs), t, _dir_bytes(d)))
-    finally:
-        if args.keep is None:
-            shutil.rmtree(tmp, ignore_errors=True)
-
-    print(f"converter throughput (best of {args.repeat}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}; "
+def _print_rows(rows: list[Row], repeat: int) -> None:
+    """The table: per format and step scenes, grasps, seconds, scenes/s, grasps/s, MB and MB/s."""
+    print(f"converter throughput (best of {repeat}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}; "
           f"python {sys.version.split()[0]})")
     print(f"{'format':<18}{'step':<22}{'scenes':>7}{'grasps':>9}{'s':>8}{'scenes/s':>10}{'grasps/s':>11}{'MB':>8}{'MB/s':>8}")
     for fmt, step, n_s, n_g, t, nbytes in rows:
@@ -271,8 +280,29 @@ def main(argv: list[str] | None = None) -> int:
         io = "read" if step != "export" else "written"
         print(f"{fmt:<18}{step:<22}{n_s:>7}{n_g:>9}{t:>8.2f}{n_s / t:>10.2f}{n_g / t:>11.0f}{mb:>8.1f}{mb / t:>8.1f}"
               + ("" if step == "export" else f"   ({io})"))
-    return 0
 
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scale", type=float, default=1.0, help="multiply the synthetic input sizes")
+    ap.add_argument("--repeat", type=int, default=2, help="best of N timings")
+    ap.add_argument("--keep", type=Path, default=None, help="generate into this folder and keep it")
+    args = ap.parse_args(argv)
+
+    rng = np.random.default_rng(0)
+    tmp = Path(tempfile.mkdtemp(prefix="gf-convert-bench-")) if args.keep is None else args.keep
+    rows: list[Row] = []
+    try:
+        gn, acr, vg, cg = _make_inputs(tmp, args.scale, rng)
+        gn_recs = _time_graspnet_import(gn, args.repeat, rows)
+        acr_recs, vgn_recs, cgn_recs = _time_other_imports(acr, vg, cg, args.repeat, rows)
+        _time_exports(tmp, {"graspnet": gn_recs, "acronym": acr_recs, "vgn": vgn_recs, "contact-graspnet": cgn_recs},
+                      args.repeat, rows)
+    finally:
+        if args.keep is None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    _print_rows(rows, args.repeat)
+    return 0
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -155,6 +155,123 @@ def _costs(ex, n_tasks: int) -> dict:
     return {"driver_tasks_per_s": tasks_per_s, "notes_per_s_one_worker": notes_per_s}
 
 
+def _cluster_runs(spec, work: pathlib.Path, ray_tmp: pathlib.Path, rows: dict[str, dict], *, cluster: bool,
+                  s3: bool, tasks: int) -> tuple[dict | None, float | None]:
+    """The simulated two-node cluster (two ``ray start`` nodes on this machine) and, with ``s3``, the same to
+    ``s3://`` on a local moto server; adds its rows to ``rows``. Returns (the cluster's per-task costs or None,
+    seconds of one manifest ``finalize`` on s3:// or None). Every node it started is killed on the way out."""
+    from graspfactory.factory.executors.ray import RayExecutor
+    from graspfactory.factory.pipeline import build_object_library
+    from graspfactory.factory.store import create_dataset
+
+    nodes: list[subprocess.Popen] = []
+    costs, s3_fin = None, None
+    try:
+        if s3:
+            nodes.append(_start_moto(work / "moto.log")[0])
+        if not cluster:
+            return costs, s3_fin
+        head, addr = _start_node(ray_tmp, None)
+        nodes.append(head)
+        second, _ = _start_node(ray_tmp, addr)
+        nodes.append(second)
+        t0 = time.perf_counter()
+        ex = RayExecutor(address=addr)
+        init_c = time.perf_counter() - t0
+        out = work / "cluster.zarr"
+        rows["ray cluster, 2 nodes x 1 CPU"] = {**_run(spec, out, ex), "init_s": init_c}
+        m = [json.loads(p.read_text()) for p in sorted((out / "manifest").glob("shard-*.json"))]
+        rows["ray cluster, 2 nodes x 1 CPU"]["shards_per_node"] = sorted(
+            {n: sum(e["worker"]["node"] == n for e in m) for n in {e["worker"]["node"] for e in m}}.values())
+        if s3:
+            url = "s3://bucket/cluster.zarr"
+            name = "ray cluster -> s3://, 2 nodes"
+            rows[name] = _run(spec, url, ex)
+            rows[name]["shards_per_node"] = _manifest_nodes(url)
+            rows[name]["equal"] = _digests(url) == _digests(str(work / "serial.zarr"))
+            w3 = create_dataset(url, spec=spec, library=build_object_library(spec))
+            t0 = time.perf_counter()
+            for _ in range(3):
+                w3.finalize()
+            s3_fin = (time.perf_counter() - t0) / 3
+        costs = _costs(ex, tasks)
+        ex.close()
+        return costs, s3_fin
+    finally:
+        for p in nodes:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait(timeout=30)
+
+
+def _print_runs(rows: dict[str, dict]) -> None:
+    """One line per run: wall seconds, scenes/s, against the serial run, the executor's start-up seconds."""
+    base = rows["serial"]["scenes_per_s"]
+    print(f"\n{'run':32s} {'wall s':>7s} {'scenes/s':>9s} {'vs serial':>9s} {'init s':>7s}")
+    for name, r in rows.items():
+        print(f"{name:32s} {r['wall_s']:7.1f} {r['scenes_per_s']:9.2f} {r['scenes_per_s'] / base:9.2f} "
+              f"{r.get('init_s', 0):7.1f}" + (f"   shards per node {r['shards_per_node']}" if "shards_per_node" in r else "")
+              + (f", bytes equal serial: {r['equal']}" if "equal" in r else ""))
+
+
+def _fixed_costs(spec, work: pathlib.Path) -> dict[str, float]:
+    """The costs that do not shrink with more nodes, on the serial dataset: the pickled task arguments (bytes),
+    one manifest ``finalize`` and one ``pending()`` listing (s, mean of 5)."""
+    from graspfactory.factory.pipeline import build_object_library
+    from graspfactory.factory.store import create_dataset
+
+    lib = build_object_library(spec)
+    w = create_dataset(str(work / "serial.zarr"), spec=spec, library=lib)
+    args_bytes = len(pickle.dumps((w, spec, lib)))
+    t0 = time.perf_counter()
+    for _ in range(5):
+        w.finalize()
+    fin = (time.perf_counter() - t0) / 5
+    t0 = time.perf_counter()
+    for _ in range(5):
+        w.pending()
+    return {"args_bytes": args_bytes, "finalize_s": fin, "pending_s": (time.perf_counter() - t0) / 5}
+
+
+def _print_costs(fixed: dict[str, float], costs: dict, costs_local: dict, per_scene: float, scenes: int,
+                 s3_fin: float | None) -> None:
+    """The measured per-task costs: task arguments, driver task rate, notes, manifest (local disk and s3://)."""
+    args_bytes, fin, listing = fixed["args_bytes"], fixed["finalize_s"], fixed["pending_s"]
+    print(f"\nper scene (serial, summed stages) {per_scene:.2f} s; task arguments (writer, spec, library) "
+          f"{args_bytes / 1e3:.0f} kB, put once per run")
+    print(f"driver: {costs['driver_tasks_per_s']:.0f} no-op tasks/s ({'cluster' if costs is not costs_local else 'local'});"
+          f" local {costs_local['driver_tasks_per_s']:.0f}/s")
+    print(f"notes (scene/stage breadcrumbs, one KV put each): {costs['notes_per_s_one_worker']:.0f}/s from one worker")
+    print(f"manifest: finalize {fin * 1e3:.1f} ms for {scenes} entries ({fin / scenes * 1e3:.2f} ms/entry local disk); "
+          f"pending() listing {listing * 1e3:.1f} ms")
+    if s3_fin is not None:
+        print(f"manifest on s3:// (moto, loopback): finalize {s3_fin * 1e3:.0f} ms for {scenes} entries "
+              f"({s3_fin / scenes * 1e3:.1f} ms/entry, {s3_fin / fin:.0f}x local disk)")
+
+
+def _print_prediction(fixed: dict[str, float], costs: dict, per_scene: float, shard_size: int, scenes: int,
+                      s3_fin: float | None) -> None:
+    """Where a 100-node x 16-CPU run saturates, from the measured costs: driver, notes, manifest, object store."""
+    args_bytes, fin = fixed["args_bytes"], fixed["finalize_s"]
+    cpus = 100 * 16
+    shard_s = per_scene * shard_size
+    print(f"\nprediction, 100 nodes x 16 CPUs = {cpus} workers, shards of 1 scene of {per_scene:.2f} s:")
+    print(f"  driver: {cpus / shard_s:.0f} task completions/s needed vs {costs['driver_tasks_per_s']:.0f}/s measured"
+          f" -> {'OK' if costs['driver_tasks_per_s'] > cpus / shard_s else 'BOTTLENECK: raise shard_size'};"
+          f" shard_size >= {max(1, int(cpus / costs['driver_tasks_per_s'] / per_scene) + 1)} keeps it under the rate")
+    notes_needed = cpus * 6 / per_scene
+    print(f"  notes: {notes_needed:.0f} KV puts/s into the GCS (6 per scene)")
+    n_shards = 100_000
+    s3_line = (f"; on s3:// (moto, loopback, measured) ~{s3_fin / scenes * n_shards / 60:.0f} min"
+               if s3_fin is not None else "")
+    print(f"  manifest of {n_shards} shards: finalize ~{fin / scenes * n_shards:.0f} s on local disk{s3_line}; at 30 ms"
+          f" per object-store GET (a real store's round trip, assumed) ~{0.03 * n_shards / 60:.0f} min sequential")
+    print(f"  object store: {args_bytes / 1e3:.0f} kB of arguments fetched once per node ({args_bytes * 100 / 1e6:.1f} MB"
+          " for 100 nodes); results are manifest entries of ~1-2 kB")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", type=int, default=8)
@@ -166,9 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
     from graspfactory.factory.executors.ray import RayExecutor
-    from graspfactory.factory.pipeline import build_object_library
     from graspfactory.factory.spec import load_spec
-    from graspfactory.factory.store import create_dataset
 
     work = pathlib.Path(tempfile.mkdtemp(prefix="gf-rayscale-"))
     ray_tmp = pathlib.Path("/tmp") / f"gfr-{uuid.uuid4().hex[:8]}"
@@ -185,97 +300,17 @@ def main(argv: list[str] | None = None) -> int:
     rows["ray local, 2 workers"] = {**_run(spec, work / "local.zarr", ex), "init_s": init_local}
     costs_local = _costs(ex, a.tasks)
     ex.close()
-    nodes: list[subprocess.Popen] = []
-    costs = costs_local
-    s3_fin = None
-    try:
-        if a.s3:
-            nodes.append(_start_moto(work / "moto.log")[0])
-        if not a.no_cluster:
-            head, addr = _start_node(ray_tmp, None)
-            nodes.append(head)
-            second, _ = _start_node(ray_tmp, addr)
-            nodes.append(second)
-            t0 = time.perf_counter()
-            ex = RayExecutor(address=addr)
-            init_c = time.perf_counter() - t0
-            out = work / "cluster.zarr"
-            rows["ray cluster, 2 nodes x 1 CPU"] = {**_run(spec, out, ex), "init_s": init_c}
-            m = [json.loads(p.read_text()) for p in sorted((out / "manifest").glob("shard-*.json"))]
-            rows["ray cluster, 2 nodes x 1 CPU"]["shards_per_node"] = sorted(
-                {n: sum(e["worker"]["node"] == n for e in m) for n in {e["worker"]["node"] for e in m}}.values())
-            if a.s3:
-                url = "s3://bucket/cluster.zarr"
-                name = "ray cluster -> s3://, 2 nodes"
-                rows[name] = _run(spec, url, ex)
-                rows[name]["shards_per_node"] = _manifest_nodes(url)
-                rows[name]["equal"] = _digests(url) == _digests(str(work / "serial.zarr"))
-                w3 = create_dataset(url, spec=spec, library=build_object_library(spec))
-                t0 = time.perf_counter()
-                for _ in range(3):
-                    w3.finalize()
-                s3_fin = (time.perf_counter() - t0) / 3
-            costs = _costs(ex, a.tasks)
-            ex.close()
-    finally:
-        for p in nodes:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            p.wait(timeout=30)
-
-    base = rows["serial"]["scenes_per_s"]
-    print(f"\n{'run':32s} {'wall s':>7s} {'scenes/s':>9s} {'vs serial':>9s} {'init s':>7s}")
-    for name, r in rows.items():
-        print(f"{name:32s} {r['wall_s']:7.1f} {r['scenes_per_s']:9.2f} {r['scenes_per_s'] / base:9.2f} "
-              f"{r.get('init_s', 0):7.1f}" + (f"   shards per node {r['shards_per_node']}" if "shards_per_node" in r else "")
-              + (f", bytes equal serial: {r['equal']}" if "equal" in r else ""))
-
-    # the fixed costs that do not shrink with more nodes
-    lib = build_object_library(spec)
-    w = create_dataset(str(work / "serial.zarr"), spec=spec, library=lib)
-    args_bytes = len(pickle.dumps((w, spec, lib)))
-    t0 = time.perf_counter()
-    for _ in range(5):
-        w.finalize()
-    fin = (time.perf_counter() - t0) / 5
-    t0 = time.perf_counter()
-    for _ in range(5):
-        w.pending()
-    listing = (time.perf_counter() - t0) / 5
+    costs, s3_fin = _cluster_runs(spec, work, ray_tmp, rows, cluster=not a.no_cluster, s3=a.s3, tasks=a.tasks)
+    costs = costs or costs_local
+    _print_runs(rows)
+    fixed = _fixed_costs(spec, work)
     per_scene = rows["serial"]["busy_s"] / rows["serial"]["scenes"]
-    print(f"\nper scene (serial, summed stages) {per_scene:.2f} s; task arguments (writer, spec, library) "
-          f"{args_bytes / 1e3:.0f} kB, put once per run")
-    print(f"driver: {costs['driver_tasks_per_s']:.0f} no-op tasks/s ({'cluster' if costs is not costs_local else 'local'});"
-          f" local {costs_local['driver_tasks_per_s']:.0f}/s")
-    print(f"notes (scene/stage breadcrumbs, one KV put each): {costs['notes_per_s_one_worker']:.0f}/s from one worker")
-    print(f"manifest: finalize {fin * 1e3:.1f} ms for {a.scenes} entries ({fin / a.scenes * 1e3:.2f} ms/entry local disk); "
-          f"pending() listing {listing * 1e3:.1f} ms")
-    if s3_fin is not None:
-        print(f"manifest on s3:// (moto, loopback): finalize {s3_fin * 1e3:.0f} ms for {a.scenes} entries "
-              f"({s3_fin / a.scenes * 1e3:.1f} ms/entry, {s3_fin / fin:.0f}x local disk)")
-
-    cpus = 100 * 16
-    shard_s = per_scene * spec.shard_size
-    print(f"\nprediction, 100 nodes x 16 CPUs = {cpus} workers, shards of 1 scene of {per_scene:.2f} s:")
-    print(f"  driver: {cpus / shard_s:.0f} task completions/s needed vs {costs['driver_tasks_per_s']:.0f}/s measured"
-          f" -> {'OK' if costs['driver_tasks_per_s'] > cpus / shard_s else 'BOTTLENECK: raise shard_size'};"
-          f" shard_size >= {max(1, int(cpus / costs['driver_tasks_per_s'] / per_scene) + 1)} keeps it under the rate")
-    notes_needed = cpus * 6 / per_scene
-    print(f"  notes: {notes_needed:.0f} KV puts/s into the GCS (6 per scene)")
-    n_shards = 100_000
-    s3_line = (f"; on s3:// (moto, loopback, measured) ~{s3_fin / a.scenes * n_shards / 60:.0f} min"
-               if s3_fin is not None else "")
-    print(f"  manifest of {n_shards} shards: finalize ~{fin / a.scenes * n_shards:.0f} s on local disk{s3_line}; at 30 ms"
-          f" per object-store GET (a real store's round trip, assumed) ~{0.03 * n_shards / 60:.0f} min sequential")
-    print(f"  object store: {args_bytes / 1e3:.0f} kB of arguments fetched once per node ({args_bytes * 100 / 1e6:.1f} MB"
-          " for 100 nodes); results are manifest entries of ~1-2 kB")
+    _print_costs(fixed, costs, costs_local, per_scene, a.scenes, s3_fin)
+    _print_prediction(fixed, costs, per_scene, spec.shard_size, a.scenes, s3_fin)
     print(f"load average at end {os.getloadavg()}")
     shutil.rmtree(work, ignore_errors=True)
     shutil.rmtree(ray_tmp, ignore_errors=True)
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

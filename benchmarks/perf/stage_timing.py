@@ -34,80 +34,65 @@ def _median(x: Sequence[float]) -> float:
     return float(np.median(x)) if len(x) else float("nan")
 
 
-def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overrides: Sequence[str] = (),
-                library: Any = None, warmup: int = 1) -> dict[str, float]:
-    """Run ``n_scenes`` scenes (after ``warmup`` uncounted ones) through assets → scene → render → fuse.
+#: the stages :func:`time_stages` reports (seconds; the same keys with ``_cpu``: process CPU seconds)
+STAGE_KEYS = ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "clouds_per_view", "scene_total")
 
-    Returns medians in seconds: ``build_settle`` (build_scene per scene), ``render_per_view``,
-    ``fuse_per_view`` (the whole fuse stage / views), ``tsdf_per_view`` (TSDF integration only, timed
-    by a second ``tsdf_from_spec`` call on the same views), ``clouds_per_view`` (fuse minus TSDF: the
-    fused and per-view clouds with normals),
-    ``scene_total`` (scene + render + fuse, no labels, no write); the same keys with ``_cpu`` give
-    the process CPU seconds (less sensitive to other load on a shared machine); plus ``views_mean``,
-    ``objects_mean``, ``settle_steps_median``, ``failures``, ``scenes``, ``library_build``
-    (seconds, 0 when a library was passed), ``scenes_per_s`` (1 / median scene_total) and
-    ``load_avg_1min`` (the machine's load when it finished).
-    """
-    os.environ.setdefault("MUJOCO_GL", "egl")
+
+def _library(spec: Any, spec_path: str | os.PathLike[str]) -> tuple[Any, float]:
+    """The spec's object library built as the pipeline builds it (relative to the spec's folder, or its
+    ``asset_root``), and the seconds it took."""
+    from graspfactory.factory.assets import build_library
+
+    t0 = time.perf_counter()
+    base = Path(spec_path).resolve().parent
+    if getattr(spec, "asset_root", None):
+        base = Path(spec.asset_root)
+    library = build_library(spec.objects, base_dir=base)
+    return library, time.perf_counter() - t0
+
+
+def _time_scene(spec: Any, library: Any, i: int) -> dict[str, float] | None:
+    """Scene ``i`` through build + settle, render, fuse and a second TSDF-only integration: per stage the wall
+    and process CPU seconds (per view where the key says so), views, objects, settle steps; None when it fails."""
     from graspfactory.factory.core.rng import scene_rng
     from graspfactory.factory.fusion import fuse, tsdf_from_spec
     from graspfactory.factory.pipeline.stages import sample_assets
     from graspfactory.factory.render import render_views
     from graspfactory.factory.scene import build_scene
-    from graspfactory.factory.spec import load_spec
 
-    spec = load_spec(str(spec_path), list(overrides))
-    lib_s = 0.0
-    if library is None:
-        from graspfactory.factory.assets import build_library
-
-        t0 = time.perf_counter()
-        base = Path(spec_path).resolve().parent
-        if getattr(spec, "asset_root", None):
-            base = Path(spec.asset_root)
-        library = build_library(spec.objects, base_dir=base)
-        lib_s = time.perf_counter() - t0
-    keys = ("build_settle", "render_per_view", "fuse_per_view", "tsdf_per_view", "clouds_per_view", "scene_total")
-    rec: dict[str, list[float]] = {k: [] for k in keys + tuple(k + "_cpu" for k in keys) + ("views", "objects", "steps")}
     clock = time.perf_counter
     cpu = time.process_time
-    failures = 0
-    for i in range(int(n_scenes) + int(warmup)):
-        rng = scene_rng(int(spec.seed), i, "scene")
-        assets = sample_assets(spec, library, rng)
-        try:
-            t0, c0 = clock(), cpu()
-            state = build_scene(spec, assets, rng)
-            t1, c1 = clock(), cpu()
-            views = render_views(spec, state, scene_rng(int(spec.seed), i, "render"))
-            t2, c2 = clock(), cpu()
-            fuse(spec, state, views, scene_rng(int(spec.seed), i, "fuse"))
-            t3, c3 = clock(), cpu()
-            tsdf_from_spec(spec, views)
-            t4, c4 = clock(), cpu()
-        except Exception:  # noqa: BLE001 - a failed scene is counted, not timed
-            failures += int(i >= warmup)
-            continue
-        if i < warmup:
-            continue
-        v = max(views.num_views, 1)
-        rec["build_settle"].append(t1 - t0)
-        rec["render_per_view"].append((t2 - t1) / v)
-        rec["fuse_per_view"].append((t3 - t2) / v)
-        rec["tsdf_per_view"].append((t4 - t3) / v)
-        rec["clouds_per_view"].append(max(0.0, (t3 - t2) - (t4 - t3)) / v)
-        rec["scene_total"].append(t3 - t0)
-        rec["build_settle_cpu"].append(c1 - c0)
-        rec["render_per_view_cpu"].append((c2 - c1) / v)
-        rec["fuse_per_view_cpu"].append((c3 - c2) / v)
-        rec["tsdf_per_view_cpu"].append((c4 - c3) / v)
-        rec["clouds_per_view_cpu"].append(max(0.0, (c3 - c2) - (c4 - c3)) / v)
-        rec["scene_total_cpu"].append(c3 - c0)
-        rec["views"].append(views.num_views)
-        rec["objects"].append(len(state.assets))
-        rec["steps"].append(state.settle_steps)
+    rng = scene_rng(int(spec.seed), i, "scene")
+    assets = sample_assets(spec, library, rng)
+    try:
+        t0, c0 = clock(), cpu()
+        state = build_scene(spec, assets, rng)
+        t1, c1 = clock(), cpu()
+        views = render_views(spec, state, scene_rng(int(spec.seed), i, "render"))
+        t2, c2 = clock(), cpu()
+        fuse(spec, state, views, scene_rng(int(spec.seed), i, "fuse"))
+        t3, c3 = clock(), cpu()
+        tsdf_from_spec(spec, views)
+        t4, c4 = clock(), cpu()
+    except Exception:  # noqa: BLE001 - a failed scene is counted, not timed
+        return None
+    v = max(views.num_views, 1)
+    return {
+        "build_settle": t1 - t0, "render_per_view": (t2 - t1) / v, "fuse_per_view": (t3 - t2) / v,
+        "tsdf_per_view": (t4 - t3) / v, "clouds_per_view": max(0.0, (t3 - t2) - (t4 - t3)) / v,
+        "scene_total": t3 - t0,
+        "build_settle_cpu": c1 - c0, "render_per_view_cpu": (c2 - c1) / v, "fuse_per_view_cpu": (c3 - c2) / v,
+        "tsdf_per_view_cpu": (c4 - c3) / v, "clouds_per_view_cpu": max(0.0, (c3 - c2) - (c4 - c3)) / v,
+        "scene_total_cpu": c3 - c0,
+        "views": views.num_views, "objects": len(state.assets), "steps": state.settle_steps,
+    }
+
+
+def _stage_summary(rec: dict[str, list[float]], failures: int, lib_s: float) -> dict[str, float]:
+    """Medians per stage and the figures :func:`time_stages` returns from the per-scene lists ``rec``."""
+    keys = STAGE_KEYS + tuple(k + "_cpu" for k in STAGE_KEYS)
     total = _median(rec["scene_total"])
-    out = {k: _median(rec[k]) for k in keys + tuple(k + "_cpu" for k in keys)}
+    out = {k: _median(rec[k]) for k in keys}
     try:
         load1 = os.getloadavg()[0]
     except OSError:  # pragma: no cover
@@ -124,6 +109,42 @@ def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overri
         "scenes": float(len(rec["scene_total"])),
         "library_build": lib_s,
     }
+
+
+def time_stages(spec_path: str | os.PathLike[str], n_scenes: int = 20, *, overrides: Sequence[str] = (),
+                library: Any = None, warmup: int = 1) -> dict[str, float]:
+    """Run ``n_scenes`` scenes (after ``warmup`` uncounted ones) through assets → scene → render → fuse.
+
+    Returns medians in seconds: ``build_settle`` (build_scene per scene), ``render_per_view``,
+    ``fuse_per_view`` (the whole fuse stage / views), ``tsdf_per_view`` (TSDF integration only, timed
+    by a second ``tsdf_from_spec`` call on the same views), ``clouds_per_view`` (fuse minus TSDF: the
+    fused and per-view clouds with normals),
+    ``scene_total`` (scene + render + fuse, no labels, no write); the same keys with ``_cpu`` give
+    the process CPU seconds (less sensitive to other load on a shared machine); plus ``views_mean``,
+    ``objects_mean``, ``settle_steps_median``, ``failures``, ``scenes``, ``library_build``
+    (seconds, 0 when a library was passed), ``scenes_per_s`` (1 / median scene_total) and
+    ``load_avg_1min`` (the machine's load when it finished).
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from graspfactory.factory.spec import load_spec
+
+    spec = load_spec(str(spec_path), list(overrides))
+    lib_s = 0.0
+    if library is None:
+        library, lib_s = _library(spec, spec_path)
+    rec: dict[str, list[float]] = {k: [] for k in STAGE_KEYS + tuple(k + "_cpu" for k in STAGE_KEYS)
+                                   + ("views", "objects", "steps")}
+    failures = 0
+    for i in range(int(n_scenes) + int(warmup)):
+        row = _time_scene(spec, library, i)
+        if row is None:
+            failures += int(i >= warmup)
+            continue
+        if i < warmup:
+            continue
+        for k, v in row.items():
+            rec[k].append(v)
+    return _stage_summary(rec, failures, lib_s)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
