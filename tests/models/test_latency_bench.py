@@ -9,7 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from graspfactory.benchmarks.perf.models_latency import (
+from graspfactory.benchmarks.perf.roofline import (
     attainable_gflops,
     byte_counter,
     flop_counter,
