@@ -23,9 +23,9 @@ from torch import nn
 
 from graspfactory.factory.core.frames import matrix_to_quat
 from graspfactory.factory.core.payloads import SceneRecord
+from graspfactory.models.augment import rotz, sample_point_indices
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions
 from graspfactory.models.config import ModelConfig, resolve_config
-from graspfactory.models.data import rotz, sample_point_indices
 from graspfactory.models.pointnet2 import FeaturePropagation, SetAbstractionMSG, farthest_point_sample, index_points
 from graspfactory.models.precision import FastInference
 

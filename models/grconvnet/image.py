@@ -22,8 +22,8 @@ import numpy as np
 
 from graspfactory.factory.core.frames import frame_from_axes, matrix_to_quat, quat_to_matrix
 from graspfactory.factory.core.payloads import GraspTable
+from graspfactory.models.augment import similarity_affine, warp_image
 from graspfactory.models.base import GraspPredictions, RectanglePredictions
-from graspfactory.models.data import similarity_affine, warp_image
 
 
 @dataclass(frozen=True)

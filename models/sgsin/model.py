@@ -26,9 +26,9 @@ from torch import nn
 
 from graspfactory.factory.core.frames import matrix_to_quat
 from graspfactory.factory.core.payloads import SceneRecord
+from graspfactory.models.augment import sample_point_indices
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions, SuctionPredictions
 from graspfactory.models.config import ModelConfig, resolve_config
-from graspfactory.models.data import sample_point_indices
 from graspfactory.models.pointnet2 import SharedMLP, farthest_point_sample, index_points, knn
 from graspfactory.models.pointnet2.modules import BatchNormLast
 from graspfactory.models.precision import FastInference, to_float32

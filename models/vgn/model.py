@@ -41,9 +41,9 @@ from torch import nn
 
 from graspfactory.factory.core.frames import canonical_quat, matrix_to_quat, quat_to_matrix
 from graspfactory.factory.core.payloads import SceneRecord, TSDFGrid
+from graspfactory.models.augment import rot90_grid, rotz, shift_grid_z
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions
 from graspfactory.models.config import ModelConfig, resolve_config
-from graspfactory.models.data import rot90_grid, rotz, shift_grid_z
 from graspfactory.models.precision import FastInference
 
 

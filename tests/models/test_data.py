@@ -6,18 +6,15 @@ import torch
 
 from graspfactory.factory.core.frames import quat_to_matrix
 from graspfactory.factory.testing.scenes import BoxSpec, box_signed_distance
-from graspfactory.models.data import (
-    ConcatRecords,
-    SceneDataset,
-    collate,
+from graspfactory.models.augment import (
     rot90_grid,
     rot90_points,
     sample_point_indices,
-    sample_rng,
     shift_grid_z,
     similarity_affine,
     warp_image,
 )
+from graspfactory.models.data import ConcatRecords, SceneDataset, collate, sample_rng
 from graspfactory.models.vgn import build_vgn
 
 
