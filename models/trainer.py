@@ -394,6 +394,37 @@ class Trainer:
         return to_device(collate([self.dataset.sample(int(i), epoch) for i in idx]), self.device)
 
     # ------------------------------------------------------------------ loop
+    def _enter_step(self) -> tuple[str | None, float]:
+        """Enter the training stage of the current step (models trained in stages) and set its learning rate on
+        every parameter group; returns (stage or None, lr)."""
+        stage = stage_at(self.stages, self.step)
+        if stage is not None and getattr(self.model, "stage", None) != stage:
+            self.model.set_stage(stage)
+            self.model.train()
+        lr = lr_at(self.config, self.step)
+        for g in self.optimizer.param_groups:
+            g["lr"] = lr
+        return stage, lr
+
+    def _optimise(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float], float]:
+        """One optimiser update on ``batch`` (tensors on the device): the forward under the step's dropout seed
+        (stream ``"dropout"`` at the current step), the loss (a non-finite one raises), backward, gradient
+        clipping when ``grad_clip`` > 0; returns (loss, the model's metrics, the gradient norm or NaN)."""
+        torch.manual_seed(stream_seed(self.config.seed, "dropout", self.step))
+        outputs = self.model(batch)
+        loss, metrics = self.model.loss(outputs, batch)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"non-finite loss {float(loss)} at step {self.step}; "
+                                     "lower the learning rate (--set lr=...) or enable grad_clip")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        gnorm = float("nan")
+        params = [p for p in self.model.parameters() if p.grad is not None]
+        if self.config.grad_clip > 0 and params:
+            gnorm = float(torch.nn.utils.clip_grad_norm_(params, self.config.grad_clip))
+        self.optimizer.step()
+        return loss, metrics, gnorm
+
     def fit(self, steps: int | None = None, *, progress: bool = True, leave: bool = True) -> TrainResult:
         """Train until ``steps`` total steps (default ``config.steps``); checkpoints every
         ``checkpoint_every`` steps and at the end. Batches come from :func:`models.data.iterate_batches`
@@ -419,31 +450,13 @@ class Trainer:
                      unit="step", dynamic_ncols=True, bar_format=fmt, leave=leave) as bar:
             try:
                 while self.step < total:
-                    stage = stage_at(self.stages, self.step)
-                    if stage is not None and getattr(self.model, "stage", None) != stage:
-                        self.model.set_stage(stage)
-                        self.model.train()
-                    lr = lr_at(self.config, self.step)
-                    for g in self.optimizer.param_groups:
-                        g["lr"] = lr
+                    stage, lr = self._enter_step()
                     t0 = time.perf_counter()
                     batch = next(batches)  # made before the reseed: data never touches torch's generator
                     info = batch.pop(STATS_KEY, {})
                     batch = to_device(batch, self.device)
                     t1 = time.perf_counter()
-                    torch.manual_seed(stream_seed(self.config.seed, "dropout", self.step))
-                    outputs = self.model(batch)
-                    loss, metrics = self.model.loss(outputs, batch)
-                    if not torch.isfinite(loss):
-                        raise FloatingPointError(f"non-finite loss {float(loss)} at step {self.step}; "
-                                                 "lower the learning rate (--set lr=...) or enable grad_clip")
-                    self.optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    gnorm = float("nan")
-                    params = [p for p in self.model.parameters() if p.grad is not None]
-                    if self.config.grad_clip > 0 and params:
-                        gnorm = float(torch.nn.utils.clip_grad_norm_(params, self.config.grad_clip))
-                    self.optimizer.step()
+                    loss, metrics, gnorm = self._optimise(batch)
                     self.step += 1
                     t2 = time.perf_counter()
                     last_metrics = {k: float(v) for k, v in metrics.items()}
