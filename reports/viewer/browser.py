@@ -198,6 +198,46 @@ def _not_blank(png: bytes) -> bool:
     return bool(a.std() > 8)
 
 
+def _wait_data(cdp: _Cdp, end: float, quiet_s: float) -> float | None:
+    """Pump the page until its scene data is in: the embedded page's ready message on the console, or no
+    websocket frame for ``quiet_s`` after the last one; returns that moment (``time.monotonic``), None at ``end``."""
+    data_t = None
+    while time.monotonic() < end and data_t is None:
+        cdp.pump(0.05)
+        cdp.attach_workers()
+        if any(e["method"] == "Runtime.consoleAPICalled" and EMBED_READY in _msg_text(e) for _, e in cdp.events):
+            data_t = next(t for t, e in cdp.events if e["method"] == "Runtime.consoleAPICalled"
+                          and EMBED_READY in _msg_text(e))
+            break
+        frames = [t for t, e in cdp.events if e["method"] == "Network.webSocketFrameReceived"]
+        if frames and time.monotonic() - frames[-1] >= quiet_s:
+            data_t = frames[-1]
+    return data_t
+
+
+def _collect_events(res: PageResult, events: list[tuple[float, dict[str, Any]]]) -> None:
+    """Fill ``res`` from the page's CDP events: request and websocket URLs, websocket frames received,
+    exceptions and console / log errors, warnings."""
+    for _, e in events:
+        m, p = e["method"], e.get("params", {})
+        if m == "Network.requestWillBeSent":
+            res.requests.append(p.get("request", {}).get("url", ""))
+        elif m == "Network.webSocketCreated":
+            res.requests.append(p.get("url", ""))
+        elif m == "Network.webSocketFrameReceived":
+            res.ws_frames += 1
+        elif m == "Runtime.exceptionThrown":
+            res.errors.append(_msg_text(e))
+        elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
+            res.errors.append(_msg_text(e))
+        elif m == "Runtime.consoleAPICalled" and p.get("type") == "warning":
+            res.warnings.append(_msg_text(e))
+        elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
+            res.errors.append(_msg_text(e))
+        elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "warning":
+            res.warnings.append(_msg_text(e))
+
+
 def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float = 300.0, settle_s: float = 1.5,
               hide_notifications: bool = True, quiet_s: float = 1.0,
               click: tuple[float, float] | None = None) -> PageResult:
@@ -217,18 +257,8 @@ def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float 
                      {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
             t0 = time.monotonic()
             cdp.send("Page.navigate", {"url": url})
-            data_t = None
             end = t0 + timeout
-            while time.monotonic() < end and data_t is None:
-                cdp.pump(0.05)
-                cdp.attach_workers()
-                if any(e["method"] == "Runtime.consoleAPICalled" and EMBED_READY in _msg_text(e) for _, e in cdp.events):
-                    data_t = next(t for t, e in cdp.events if e["method"] == "Runtime.consoleAPICalled"
-                                  and EMBED_READY in _msg_text(e))
-                    break
-                frames = [t for t, e in cdp.events if e["method"] == "Network.webSocketFrameReceived"]
-                if frames and time.monotonic() - frames[-1] >= quiet_s:
-                    data_t = frames[-1]
+            data_t = _wait_data(cdp, end, quiet_s)
             if data_t is None:
                 raise BrowserError(f"{url}: the scene did not arrive within {timeout:.0f} s")
             data_s = data_t - t0
@@ -252,24 +282,7 @@ def open_page(url: str, *, width: int = 1280, height: int = 800, timeout: float 
             shot = cdp.send("Page.captureScreenshot", {"format": "png"})
             png = base64.b64decode(shot["data"])
             res = PageResult(png=png, load_s=draw_t - t0, data_s=data_s, canvas=canvas)  # type: ignore[arg-type]
-            for _, e in cdp.events:
-                m, p = e["method"], e.get("params", {})
-                if m == "Network.requestWillBeSent":
-                    res.requests.append(p.get("request", {}).get("url", ""))
-                elif m == "Network.webSocketCreated":
-                    res.requests.append(p.get("url", ""))
-                elif m == "Network.webSocketFrameReceived":
-                    res.ws_frames += 1
-                elif m == "Runtime.exceptionThrown":
-                    res.errors.append(_msg_text(e))
-                elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
-                    res.errors.append(_msg_text(e))
-                elif m == "Runtime.consoleAPICalled" and p.get("type") == "warning":
-                    res.warnings.append(_msg_text(e))
-                elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
-                    res.errors.append(_msg_text(e))
-                elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "warning":
-                    res.warnings.append(_msg_text(e))
+            _collect_events(res, cdp.events)
             return res
         finally:
             if cdp is not None:
