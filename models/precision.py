@@ -42,7 +42,7 @@ import platform
 import weakref
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import torch
 
@@ -50,8 +50,8 @@ if TYPE_CHECKING:
     from graspfactory.labelers.gripper import GripperSpec
     from graspfactory.models.base import GraspModel, Observation, Predictions
 
-__all__ = ["PRECISIONS", "POSITION_TOLERANCE_M", "SCORE_TOLERANCE", "FastInference", "PrecisionPlan", "cpu_features",
-           "fold_batchnorm", "predict_with_plan", "resolve_precision", "to_float32"]
+__all__ = ["PRECISIONS", "POSITION_TOLERANCE_M", "SCORE_TOLERANCE", "CpuFeatures", "FastInference", "PrecisionPlan",
+           "cpu_features", "fold_batchnorm", "predict_with_plan", "resolve_precision", "to_float32"]
 
 #: accepted values of ``--precision`` / ``precision=``
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
@@ -69,8 +69,17 @@ ISA_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "avx512_fp1
              "amx_bf16", "amx_int8", "amx_fp16")
 
 
+class CpuFeatures(TypedDict):
+    """What :func:`cpu_features` reads of the CPU."""
+
+    model: str
+    flags: tuple[str, ...]
+    torch_capability: str
+    bf16_units: bool
+
+
 @functools.lru_cache(maxsize=1)
-def cpu_features() -> dict[str, Any]:
+def cpu_features() -> CpuFeatures:
     """The CPU's model name, its ISA flags of interest and torch's CPU capability.
 
     Returns ``{"model": str, "flags": tuple[str, ...] (subset of ISA_FLAGS present), "torch_capability": str,
@@ -95,7 +104,7 @@ def cpu_features() -> dict[str, Any]:
         cap = ""
     have = tuple(f for f in ISA_FLAGS if f in flags)
     bf16 = any(f in flags for f in BF16_FLAGS) or ("AMX" in cap.upper() or "BF16" in cap.upper())
-    return {"model": model, "flags": have, "torch_capability": cap, "bf16_units": bool(bf16)}
+    return CpuFeatures(model=model, flags=have, torch_capability=cap, bf16_units=bool(bf16))
 
 
 @dataclass(frozen=True)

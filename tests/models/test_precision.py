@@ -19,7 +19,7 @@ from graspfactory.models.precision import (
     POSITION_TOLERANCE_M,
     SCORE_TOLERANCE,
     cpu_features,
-    predict,
+    predict_with_plan,
     resolve_precision,
 )
 from graspfactory.models.registry import build_model
@@ -130,8 +130,8 @@ def _same_top(p32, p16) -> None:
 def test_fast_path_matches_fp32(name, scene):
     m = _trained(name, scene)
     obs = Observation.from_record(scene)
-    p32 = predict(m, obs, "fp32")
-    p16 = predict(m, obs, "bf16")
+    p32 = predict_with_plan(m, obs, "fp32")
+    p16 = predict_with_plan(m, obs, "bf16")
     assert p32.provenance["precision"] == "fp32" and p16.provenance["precision"] == "bf16"
     assert p16.provenance["requested"] == "bf16" and p16.provenance["device_type"] == "cpu"
     _same_top(p32, p16)
@@ -151,7 +151,7 @@ def test_fast_path_matches_fp32(name, scene):
 
 def test_auto_records_the_resolved_plan(scene):
     m = build_model("grconvnet", "lite")
-    pred = predict(m, Observation.from_record(scene), "auto")
+    pred = predict_with_plan(m, Observation.from_record(scene), "auto")
     want = "bf16" if cpu_features()["bf16_units"] else "fp32"
     assert pred.provenance["precision"] == want and pred.provenance["requested"] == "auto"
     assert pred.provenance["cpu"] == cpu_features()["model"]
@@ -160,7 +160,7 @@ def test_auto_records_the_resolved_plan(scene):
 
 def test_models_without_a_precision_path_are_recorded_as_fp32(scene):
     m = build_model("random", "lite")
-    pred = predict(m, Observation.from_record(scene), "auto")
+    pred = predict_with_plan(m, Observation.from_record(scene), "auto")
     assert pred.provenance["precision"] == "fp32" and len(pred.grasps)
     with pytest.raises(ValueError, match="no reduced-precision path"):
-        predict(m, Observation.from_record(scene), "bf16")
+        predict_with_plan(m, Observation.from_record(scene), "bf16")
