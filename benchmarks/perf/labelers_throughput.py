@@ -59,7 +59,11 @@ from graspfactory.benchmarks.perf.label_studies import (
 
 if TYPE_CHECKING:
     from graspfactory.factory.core.payloads import SceneRecord, SceneState
+    from graspfactory.labelers.collision import SceneCollider
     from graspfactory.labelers.gripper import GripperSpec
+    from graspfactory.labelers.physics import GraspSimulator
+    from graspfactory.labelers.samplers import Candidates
+    from graspfactory.labelers.scene import SceneGeometry
     from graspfactory.labelers.spec import LabelsSpec
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -197,12 +201,12 @@ class StageInputs:
     samples ``p``, ``n`` (m, world) the candidates ``c`` were drawn from, and the 20,000 suction points
     ``sp``, ``sn``, ``so`` (points m, normals, object index)."""
 
-    geom: Any
-    col: Any
-    sim: Any
+    geom: SceneGeometry
+    col: SceneCollider
+    sim: GraspSimulator
     p: np.ndarray
     n: np.ndarray
-    c: Any
+    c: Candidates
     sp: np.ndarray
     sn: np.ndarray
     so: np.ndarray

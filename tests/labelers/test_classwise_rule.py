@@ -4,7 +4,7 @@ knows where the pads meet the object could get). Synthetic trials with known rul
 
 import numpy as np
 
-from graspfactory.benchmarks.perf.label_studies import classwise_friction_rule
+from graspfactory.benchmarks.perf.label_studies import by_pad_contact, classwise_friction_rule
 
 
 def _trials(n_scenes: int = 10, per: int = 20, seed: int = 0):
@@ -50,3 +50,14 @@ def test_noisy_outcomes_cap_the_cross_validated_agreement():
 def test_no_trials():
     r = classwise_friction_rule(np.array([], dtype=object), np.array([]), np.array([], bool), np.array([], int))
     assert r["trials"] == 0 and np.isnan(r["cv_agreement"])
+
+
+def test_by_pad_contact_counts_each_class_pair_most_trials_first():
+    pair = np.array(["tip+tip", "edge+tip", "tip+tip", "tip+tip"], dtype=object)
+    mu = np.array([0.2, 0.3, 0.9, np.inf])
+    held = np.array([True, False, True, False])
+    same = np.array([True, True, False, True])
+    got = by_pad_contact(pair, mu, np.full(4, 0.5), held, same)
+    assert list(got) == ["tip+tip", "edge+tip"]
+    assert got["tip+tip"] == {"trials": 3, "held": 2, "analytic": 1, "analytic_held": 1, "shift_agree": 2}
+    assert got["edge+tip"] == {"trials": 1, "held": 0, "analytic": 1, "analytic_held": 0, "shift_agree": 1}
