@@ -9,14 +9,14 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from graspfactory.benchmarks.perf.models_latency import (
+from graspfactory.benchmarks.perf.roofline import (
     attainable_gflops,
     byte_counter,
     flop_counter,
     layer_rows,
     stream_bandwidth,
 )
-from graspfactory.models.fused import conv2d_act, linear_act, linear_add
+from graspfactory.models.fused_ops import conv2d_act, linear_act, linear_add
 
 torch.set_num_threads(1)
 
