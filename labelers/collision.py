@@ -31,7 +31,8 @@ from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.scene import RayHits, SceneGeometry
 
 
-def _fcl():
+def fcl_module():  # noqa: ANN201  (the fcl module)
+    """python-fcl, imported on first use (a clear error where it is missing)."""
     try:
         import fcl
     except ImportError as e:  # pragma: no cover
@@ -75,11 +76,11 @@ def swept_parts(gripper: GripperSpec, width: float, approach: float) -> SweptPar
     return SweptParts(tuple(vs), np.array(hs), np.array(cs))
 
 
-def _convex_object(v: np.ndarray):  # noqa: ANN202  (an fcl.CollisionObject)
+def convex_object(v: np.ndarray):  # noqa: ANN201  (an fcl.CollisionObject)
     """An FCL convex of the hull of ``v`` (V, 3), outward faces (trimesh's hull)."""
     import trimesh
 
-    fcl = _fcl()
+    fcl = fcl_module()
     h = trimesh.convex.convex_hull(np.asarray(v, float))
     f = np.asarray(h.faces, np.int64)
     flat = np.hstack([np.full((len(f), 1), 3), f]).ravel()
@@ -90,7 +91,7 @@ class SceneCollider:
     """FCL objects of a scene's convex parts (world frame), built once per scene."""
 
     def __init__(self, geom: SceneGeometry) -> None:
-        fcl = _fcl()
+        fcl = fcl_module()
         self.geom = geom
         self.objs, self.owner, lo, hi = [], [], [], []
         state = geom.state
@@ -116,14 +117,14 @@ class SceneCollider:
     def _box(self, half: np.ndarray):
         key = tuple(np.round(half, 9))
         if key not in self._box_cache:
-            fcl = _fcl()
+            fcl = fcl_module()
             self._box_cache[key] = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform())
         return self._box_cache[key]
 
     def _convex(self, v: np.ndarray):  # noqa: ANN202
         key = (v.shape, hash(np.round(v, 9).tobytes()))
         if key not in self._box_cache:
-            self._box_cache[key] = _convex_object(v)
+            self._box_cache[key] = convex_object(v)
         return self._box_cache[key]
 
     def check(self, position: np.ndarray, R: np.ndarray, half: np.ndarray, centre: np.ndarray,
@@ -131,7 +132,7 @@ class SceneCollider:
         """(N,) bool: any of the boxes (half (B, 3), centre (B, 3), grasp frame) at poses (position (N, 3),
         R (N, 3, 3)) intersects the table or a convex part. With ``parts`` (:func:`swept_parts`) the hand's convex
         parts are tested instead of the boxes (``half``/``centre`` are then ignored)."""
-        fcl = _fcl()
+        fcl = fcl_module()
         N = len(position)
         if N == 0:
             return np.zeros(0, bool)
@@ -186,24 +187,6 @@ def check_collision(collider: SceneCollider, gripper: GripperSpec, position: np.
     parts = swept_parts(gripper, gripper.max_opening if width is None else width, approach)
     return collider.check(np.asarray(position, float), np.asarray(R, float), parts.half, parts.centre, table=table,
                           parts=parts)
-
-
-def check_collision_loop(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,
-                         approach: float = 0.05) -> np.ndarray:
-    """Reference: the straightforward per-grasp loop (FCL on every part, no broad phase, no batching)."""
-    fcl = _fcl()
-    parts = swept_parts(gripper, gripper.max_opening, approach)
-    out = np.zeros(len(position), bool)
-    table = fcl.CollisionObject(fcl.Box(*(2 * collider.geom.table_half)), fcl.Transform(collider.geom.table_centre))
-    for n in range(len(position)):
-        for v in parts.vertices:
-            bo = _convex_object(v)
-            bo.setTransform(fcl.Transform(R[n], position[n]))
-            if fcl.collide(bo, table, fcl.CollisionRequest(), fcl.CollisionResult()) or any(
-                    fcl.collide(bo, o, fcl.CollisionRequest(), fcl.CollisionResult()) for o in collider.objs):
-                out[n] = True
-                break
-    return out
 
 
 # ------------------------------------------------------------------------------------------ contacts

@@ -163,9 +163,9 @@ class MeshCaster:
     vertices (V, 3) m, faces (F, 3) int, in the frame the rays are given in."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
-        from graspfactory.labelers.scene import _embree
+        from graspfactory.labelers.scene import embree_module
 
-        rtcore_scene, TriangleMesh = _embree()
+        rtcore_scene, TriangleMesh = embree_module()
         v = np.asarray(vertices, float)
         f = np.asarray(faces, np.int64)
         tri = v[f]

@@ -1,7 +1,8 @@
 """Physics grasp trials in MuJoCo with a floating parallel-jaw hand.
 
 The model is the scene (``factory.scene.mjcf.scene_mjspec``: plane table, one free body per object with
-its convex parts) plus a hand built from the same :class:`GripperSpec` boxes the FCL check uses:
+its convex parts) plus a hand built from the same :class:`GripperSpec` boxes the FCL check uses
+(:mod:`labelers.hand_model` builds it; this module runs the trials):
 
 * body ``gf_hand`` (free joint, gravity-compensated, mass ``gripper.mass``), whose frame **is** the grasp
   frame (origin at the grasp centre, +z approach, +x closing); it carries the palm box;
@@ -23,8 +24,8 @@ classify. The trial's rules are spec fields (``PhysicsSpec``: ``approach_clearan
 (``labelers.gripper.collision_parts``: boxes, or Franka's own meshes as mesh geoms). Outcomes:
 :class:`factory.core.payloads.GraspOutcome`. Friction does not creep: MuJoCo's noslip solver runs
 ``PhysicsSpec.noslip`` iterations per step, so a held grasp stays held however long the hold (a 2 s hold gives
-the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`PAD_SOLREF`) wins over the objects'
-0.02 through explicit contact pairs (:func:`add_pad_pairs`: one ``<pair>`` per pad and table/object geom, carrying the
+the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`labelers.hand_model.PAD_SOLREF`) wins over the objects'
+0.02 through explicit contact pairs (:func:`labelers.hand_model.add_pad_pairs`: one ``<pair>`` per pad and table/object geom, carrying the
 pads' solref/solimp); the pair friction is MuJoCo's own ``max(pad, object)`` — the pads' 0 leaves each object's own.
 Pairs mean the same on MuJoCo 3.x and 4.x (4.1 removed ``geom/solmix``, which did this before).
 
@@ -53,17 +54,9 @@ import numpy as np
 from graspfactory.factory.core.frames import matrix_to_quat_wxyz
 from graspfactory.factory.core.payloads import GraspOutcome, SceneState
 from graspfactory.labelers.gripper import GripperSpec, collision_parts
+from graspfactory.labelers.hand_model import PARK, add_hand, mujoco_module
 from graspfactory.labelers.spec import PhysicsSpec
 
-HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
-PARK = np.array([0.0, 0.0, 2.0])  #: where the hand waits between trials (far above the table), m
-#: The pads' contact softness (``solref``: time constant s, damping ratio) and impedance (``solimp``). Where a pad meets
-#: an object these win (:func:`add_pad_pairs`); MuJoCo's default mixing would average the 0.008 with an object's 0.02
-#: into 0.014.
-PAD_SOLREF = (0.008, 1.0)
-PAD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
-#: Pad friction besides sliding: torsional (m; the default of ``GripperSpec.torsional_friction``) and rolling (m).
-PAD_TORSIONAL, PAD_ROLLING = 0.005, 0.0001
 #: Mass and inertia factor of a frozen object (:meth:`GraspSimulator._isolate`): heavy enough to stay put, light
 #: enough for the noslip solver (10⁴ made pile trials diverge with noslip on; 10³ gives the outcomes of isolate 0).
 FROZEN_MASS_SCALE = 1e3
@@ -92,108 +85,6 @@ def _scale_derived(m, body: int, dof: int, scale: float) -> None:
 OBJECT_CONDIM = 3
 #: Closing: the finger targets move FAST_FACTOR × faster until SLOW_MARGIN (m) before the first predicted contact.
 FAST_FACTOR, SLOW_MARGIN = 4.0, 0.006
-#: Timings of the previous trial (:meth:`GraspSimulator.trial_previous`), s.
-PREVIOUS = {"approach_time": 0.1, "close_time": 0.12, "lift_time": 0.15}
-
-
-def _mujoco():
-    try:
-        import mujoco
-    except ImportError as e:  # pragma: no cover
-        raise ImportError("physics trials need MuJoCo: pip install mujoco") from e
-    return mujoco
-
-
-def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> None:
-    """Explicit mass and inertia of a solid box (the scene spec does not infer inertia from geoms)."""
-    a, b, c = 2 * np.asarray(half, float)
-    body.explicitinertial = True
-    body.mass = float(mass)
-    body.ipos = np.asarray(centre, float).tolist()
-    body.inertia = [mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12]
-
-
-def _part_geom(body, spec, name: str, gripper: GripperSpec, verts: np.ndarray, box: tuple, **kw):  # noqa: ANN001, ANN202
-    """A hand geom: a box for a ``boxes`` gripper, else a mesh (MuJoCo collides its convex hull) of ``verts``
-    (V, 3) given in the body frame."""
-    mujoco = _mujoco()
-    if gripper.shape == "boxes":
-        h, c = box
-        return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=h.tolist(), pos=c.tolist(), **kw)
-    spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(verts, float).ravel().tolist())
-    return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh", **kw)
-
-
-def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
-    """Add the floating hand (see module docstring) to a ``mujoco.MjSpec``: its convex collision parts
-    (:func:`labelers.gripper.collision_parts`, boxes or Franka's meshes) at the open width."""
-    mujoco = _mujoco()
-    boxes = {n: (h, c) for n, h, c in gripper.boxes(gripper.max_opening)}
-    verts = dict(collision_parts(gripper, gripper.max_opening))
-    target = spec.worldbody.add_body(name="gf_target", pos=PARK.tolist(), mocap=True)
-    del target
-    hand = spec.worldbody.add_body(name="gf_hand", pos=PARK.tolist())
-    hand.gravcomp = 1.0
-    h, c = boxes["palm"]
-    _box_inertial(hand, gripper.mass * 0.8, h, c)
-    hand.add_freejoint(name="gf_hand_joint")
-    _part_geom(hand, spec, "gf_palm", gripper, verts["palm"], boxes["palm"], mass=gripper.mass * 0.8,
-               contype=HAND_CONTYPE, conaffinity=HAND_CONAFFINITY, rgba=[0.2, 0.2, 0.2, 1], group=1)
-    half_open = gripper.max_opening / 2
-    for side, sgn in (("left", -1.0), ("right", 1.0)):
-        h, c = boxes[f"finger_{side}"]
-        f = hand.add_body(name=f"gf_finger_{side}", pos=[0, 0, 0])
-        f.gravcomp = 1.0
-        _box_inertial(f, gripper.mass * 0.1, h, c)
-        f.add_joint(name=f"gf_finger_{side}_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[-sgn, 0, 0],
-                    range=[0, half_open], damping=5.0, armature=0.01)
-        _part_geom(f, spec, f"gf_finger_{side}", gripper, verts[f"finger_{side}"], boxes[f"finger_{side}"],
-                   mass=gripper.mass * 0.1, friction=[max(gripper.friction, 0.0), gripper.torsional_friction, PAD_ROLLING],
-                   condim=4, solref=list(PAD_SOLREF), solimp=list(PAD_SOLIMP), contype=HAND_CONTYPE,
-                   conaffinity=HAND_CONAFFINITY, rgba=[0.8, 0.8, 0.8, 1], group=1)
-        a = spec.add_actuator(name=f"gf_finger_{side}_act", target=f"gf_finger_{side}_joint",
-                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_position(kp=kp, kv=20.0)
-        a.ctrlrange = [0, half_open]
-        a.forcerange = [-gripper.max_force / 2, gripper.max_force / 2]
-        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gf_finger_left_joint", name2="gf_finger_right_joint",
-                      objtype=mujoco.mjtObj.mjOBJ_JOINT, data=[0, 1, 0, 0, 0] + [0] * 7)
-    spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="gf_target", name2="gf_hand",
-                      objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.01, 1.0],
-                      data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])  # anchor, relpose pos, quat, torquescale
-    add_pad_pairs(spec)
-
-
-def _collides_with_hand(g) -> bool:
-    return bool((HAND_CONTYPE & int(g.conaffinity)) or (int(g.contype) & HAND_CONAFFINITY))
-
-
-def add_pad_pairs(spec) -> int:
-    """Add one explicit contact ``pair`` between each finger pad and each table/object geom the hand collides with.
-
-    A pair replaces MuJoCo's dynamic contact for those two geoms (same geometry, no duplicate) and carries its own
-    parameters: the pads' ``solref``/``solimp`` (:data:`PAD_SOLREF`, :data:`PAD_SOLIMP`), and the friction MuJoCo's
-    dynamic rule would give — the element-wise larger of the two geoms' (sliding, torsional, rolling) — at the larger
-    condim. Returns the number of pairs. Pairs ignore contype/conaffinity, so freezing an object
-    (:meth:`GraspSimulator._isolate`) leaves it touchable by the pads, as the hand's own filter did."""
-    geoms = list(spec.geoms)
-    pads = [g for g in geoms if g.name in ("gf_finger_left", "gf_finger_right")]
-    hand_prefix = "gf_"
-    n = 0
-    for pad in pads:
-        pf = np.asarray(pad.friction, float)
-        for g in geoms:
-            if g.name.startswith(hand_prefix) or not _collides_with_hand(g):
-                continue
-            gf = np.asarray(g.friction, float)
-            f = np.maximum(pf, gf)
-            spec.add_pair(name=f"{pad.name}__{g.name}", geomname1=pad.name, geomname2=g.name,
-                          condim=max(int(pad.condim), int(g.condim)), solref=list(PAD_SOLREF),
-                          solimp=list(PAD_SOLIMP), friction=[f[0], f[0], f[1], f[2], f[2]])
-            n += 1
-    return n
 
 
 @dataclass(frozen=True)
@@ -256,7 +147,7 @@ class GraspSimulator:
 
     def __init__(self, state: SceneState, gripper: GripperSpec, spec: PhysicsSpec | None = None,
                  settle_time: float = 0.1) -> None:
-        mujoco = _mujoco()
+        mujoco = mujoco_module()
         from graspfactory.factory.scene.mjcf import compile_scene, scene_mjspec
 
         self.mj = mujoco
@@ -509,23 +400,43 @@ class GraspSimulator:
         ``width`` is the gap between the surfaces both pads touch at the end of closing, the max opening where the
         trial stopped before closing, and the pad opening where the pads did not both touch (NO_CONTACT).
         """
-        mj, m, d, p, g = self.mj, self.model, self.data, self.spec, self.gripper
         position = np.asarray(position, float)
         R = np.asarray(R, float)
+        wmax = self.gripper.max_opening
         z, quat = self._start(position, R)
-        wmax = g.max_opening
         if self._sweep_collides(position, z, quat):
             return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, 0
+        steps = self._settle_at_pose()
+        if steps < 0:
+            return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, -steps
+        steps += self._close(free_travel)
+        held, width, touched = self._grip(target)
+        if width < self.spec.min_width * wmax or not touched:
+            return int(self._missed(target)), self._width(), -1, steps
+        out, held, width, n = self._lift_and_hold(R, quat, held, width)
+        return out, width, held, steps + n
+
+    def _settle_at_pose(self) -> int:
+        """Step 1's end: hold the open hand at the pose for ``settle_time`` s from rest. Returns the steps taken, or
+        minus them where the hand touched anything (a collision on approach)."""
+        mj, m, d = self.mj, self.model, self.data
         d.qvel[:] = self.qvel0
         mj.mj_forward(m, d)
-        dt = p.timestep
         steps = 0
-        for _ in range(int(round(p.settle_time / dt))):
+        for _ in range(int(round(self.spec.settle_time / self.spec.timestep))):
             mj.mj_step(m, d)
             steps += 1
             if self._contacts()[0]:
-                return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, steps
-        # close: finger targets move in at a finite speed, then squeeze until the fingers stop
+                return -steps
+        return steps
+
+    def _close(self, free_travel: float | None) -> int:
+        """Step 2: move the finger targets in at a finite speed (faster over ``free_travel`` m but its last
+        :data:`SLOW_MARGIN`; the full stroke at once where both servos already saturate), then squeeze until the
+        fingers stop (at most ``squeeze_time``) or close past every object. Returns the steps taken."""
+        mj, m, d, p = self.mj, self.model, self.data, self.spec
+        dt = p.timestep
+        wmax = self.gripper.max_opening
         half = 0.5 * wmax
         v = half / max(p.close_time, dt) * dt  # target travel per step, m
         fv = self.finger_dof
@@ -534,6 +445,7 @@ class GraspSimulator:
             float(np.clip(free_travel - SLOW_MARGIN, 0.0, half))
         n_max = int(np.ceil(half / v)) + int(round(p.squeeze_time / dt))
         still = 0
+        steps = 0
         for _ in range(n_max):
             c = min(half, c + (FAST_FACTOR * v if c + FAST_FACTOR * v <= c_slow else v))
             if c < half and self._saturated(c):
@@ -550,31 +462,42 @@ class GraspSimulator:
                     still = 0
             if self._width() < p.min_width * wmax and not self._contacts()[0]:
                 break  # closed past every object: nothing between the pads
+        return steps
+
+    def _grip(self, target: int) -> tuple[int, float, set[int]]:
+        """After closing: (the object held, −1 none; the width, m, :meth:`_finger_gap`; the objects the rule counts as
+        gripped — both pads' for ``held``, either pad's for VGN's ``contact`` rule)."""
         _, left, right = self._contacts()
         both = left & right
-        contact_rule = p.success_rule == "contact"
-        if contact_rule:  # VGN's rule: any finger contact will do; the pads need not hold one object between them
+        if self.spec.success_rule == "contact":  # VGN's rule: any finger contact; the pads need not hold one object
             touched = left | right
             held = target if target in touched else (min(touched) if touched else -1)
             width, pads = self._finger_gap(held)
-            width = width if pads else self._width()
-        else:
-            touched = both
-            held = target if target in both else (min(both) if both else -1)
-            width, _ = self._finger_gap(held)
-        if width < p.min_width * wmax or not touched:
-            moved = 0.0
-            if 0 <= target < self.K:
-                moved = float(np.linalg.norm(self._obj_pos(d.qpos)[target] - self._obj_pos(self.qpos0)[target]))
-            out = GraspOutcome.OBJECT_EJECTED if moved > 0.02 else GraspOutcome.NO_CONTACT
-            return int(out), self._width(), -1, steps
-        # lift (retreat), then hold; stop at the first decisive loss
+            return held, (width if pads else self._width()), touched
+        held = target if target in both else (min(both) if both else -1)
+        return held, self._finger_gap(held)[0], both
+
+    def _missed(self, target: int) -> GraspOutcome:
+        """Closed on nothing: OBJECT_EJECTED where the target object was pushed more than 2 cm, else NO_CONTACT."""
+        moved = 0.0
+        if 0 <= target < self.K:
+            moved = float(np.linalg.norm(self._obj_pos(self.data.qpos)[target] - self._obj_pos(self.qpos0)[target]))
+        return GraspOutcome.OBJECT_EJECTED if moved > 0.02 else GraspOutcome.NO_CONTACT
+
+    def _lift_and_hold(self, R: np.ndarray, quat: np.ndarray, held: int, width: float) -> tuple[int, int, float, int]:
+        """Steps 3–4: retreat ``lift`` m over ``lift_time``, hold ``hold_time`` (stop once the held object, or with
+        the ``contact`` rule every object, is lost for 10 ms), judge, optionally shake. Returns (GraspOutcome,
+        held object or −1, width m, steps)."""
+        mj, m, d, p = self.mj, self.model, self.data, self.spec
+        dt = p.timestep
+        contact_rule = p.success_rule == "contact"
         start = d.mocap_pos[self.mocap_id].copy()
         up = self.retreat_direction(R)
         n_lift = max(1, int(round(p.lift_time / dt)))
         n_hold = max(1, int(round(p.hold_time / dt)))
         lost = 0
         lost_after = max(1, int(round(0.01 / dt)))
+        steps = 0
         for i in range(1, n_lift + n_hold + 1):
             self._set_pose(start + up * (p.lift * min(1.0, i / n_lift)), quat)
             mj.mj_step(m, d)
@@ -591,79 +514,10 @@ class GraspSimulator:
         else:
             out, held = self._judge(held, lifted_by=p.lift * float(up[2]))
         if out != GraspOutcome.SUCCESS or not p.shake:
-            return int(out), width, held, steps
+            return int(out), held, width, steps
         self._lift_z = float(up[2])
         out, held, n_sh = self._shake(start + up * p.lift, quat, held, dt)
-        return int(out), width, held, steps + n_sh
-
-    # ------------------------------------------------------------------ the previous trial (reference)
-    def trial_previous(self, position: np.ndarray, R: np.ndarray, target: int = -1) -> tuple[int, float, int, int]:
-        """The trial this module ran before the hold test (kept as the reference path of
-        ``benchmarks/perf/labelers_throughput.py``; build the simulator with :meth:`PhysicsSpec.previous`): a 0.1 s
-        dynamic approach, a 0.12 s ramped close, a 0.15 s lift and 6 hold steps; width read after the lift.
-        Not used for labels: it judges a grasp before friction creep shows."""
-        mj, m, d, p, g = self.mj, self.model, self.data, self.spec, self.gripper
-        position = np.asarray(position, float)
-        R = np.asarray(R, float)
-        quat = matrix_to_quat_wxyz(R)
-        z = R[:, 2]
-        pre = position - p.pregrasp * z
-        self._isolate(position, R)
-        mj.mj_resetData(m, d)
-        d.qpos[:] = self.qpos0
-        d.qvel[:] = self.qvel0
-        d.qpos[self.hand_qadr:self.hand_qadr + 3] = pre
-        d.qpos[self.hand_qadr + 3:self.hand_qadr + 7] = quat
-        self._set_pose(pre, quat)
-        d.ctrl[self.act] = 0.0
-        mj.mj_forward(m, d)
-        steps = 0
-        wmax = g.max_opening
-        if self._contacts()[0]:
-            return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, steps
-        dt = p.timestep
-        # approach
-        n_app = max(1, int(round(PREVIOUS['approach_time'] / dt)))
-        for i in range(1, n_app + 1):
-            self._set_pose(pre + (i / n_app) * p.pregrasp * z, quat)
-            mj.mj_step(m, d)
-            steps += 1
-            if self._contacts()[0]:
-                return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, steps
-        # close
-        n_close = max(1, int(round(PREVIOUS['close_time'] / dt)))
-        n_ramp = max(1, int(0.6 * n_close))  # close at a finite speed (a slammed jaw squeezes objects out)
-        for i in range(1, n_close + 1):
-            d.ctrl[self.act] = 0.5 * wmax * min(1.0, i / n_ramp)
-            mj.mj_step(m, d)
-        steps += n_close
-        width = self._width()
-        _, left, right = self._contacts()
-        both = left & right
-        if width < 0.1 * wmax or not both:
-            moved = 0.0
-            if 0 <= target < self.K:
-                moved = float(np.linalg.norm(self._obj_pos(d.qpos)[target] - self._obj_pos(self.qpos0)[target]))
-            out = GraspOutcome.OBJECT_EJECTED if moved > 0.02 else GraspOutcome.NO_CONTACT
-            return int(out), width, -1, steps
-        held = target if target in both else min(both)
-        # lift
-        start = position.copy()
-        n_lift = max(1, int(round(PREVIOUS['lift_time'] / dt)))
-        for i in range(1, n_lift + 1):
-            self._set_pose(start + np.array([0, 0, p.lift * i / n_lift]), quat)
-            mj.mj_step(m, d)
-        n_hold = max(1, n_lift // 5)
-        for _ in range(n_hold):
-            mj.mj_step(m, d)
-        steps += n_lift + n_hold
-        out, held = self._judge(held, lifted_by=p.lift)
-        width = self._width()
-        if out != GraspOutcome.SUCCESS or not p.shake:
-            return int(out), width, held, steps
-        self._lift_z = 1.0
-        out, held, n_sh = self._shake(start + np.array([0.0, 0.0, p.lift]), quat, held, dt)
-        return int(out), self._width(), held, steps + n_sh
+        return int(out), held, width, steps + n_sh
 
     def _shake(self, start: np.ndarray, quat: np.ndarray, held: int, dt: float) -> tuple[GraspOutcome, int, int]:
         """Shake the lifted hand ±2 cm sideways at 5 Hz about ``start`` (the lifted pose) for ``physics.shake_time``
@@ -717,23 +571,20 @@ class GraspSimulator:
         return GraspOutcome.SUCCESS, held if held in touching else min(touching)
 
     def run(self, position: np.ndarray, R: np.ndarray, target: np.ndarray | None = None,
-            previous: bool = False, free_travel: np.ndarray | None = None) -> TrialResult:
-        """Trials for N grasps (position (N, 3), R (N, 3, 3), target (N,) object index or None);
-        ``previous`` runs :meth:`trial_previous` instead (the benchmark's reference path)."""
+            free_travel: np.ndarray | None = None) -> TrialResult:
+        """Trials for N grasps (position (N, 3), R (N, 3, 3), target (N,) object index or None; free_travel (N,) m
+        or None, see :meth:`trial`), each by :meth:`trial`."""
         N = len(position)
         out = np.zeros(N, np.uint8)
         width = np.zeros(N)
         held = np.full(N, -1, np.int16)
         steps = np.zeros(N, np.int32)
-        mj = _mujoco()
+        mj = mujoco_module()
         bad = (int(mj.mjtWarning.mjWARN_BADQACC), int(mj.mjtWarning.mjWARN_BADQVEL), int(mj.mjtWarning.mjWARN_BADQPOS))
         for i in range(N):
             t = -1 if target is None else int(target[i])
-            if previous:
-                out[i], width[i], held[i], steps[i] = self.trial_previous(position[i], R[i], t)
-            else:
-                ft = None if free_travel is None else float(free_travel[i])
-                out[i], width[i], held[i], steps[i] = self.trial(position[i], R[i], t, ft)
+            ft = None if free_travel is None else float(free_travel[i])
+            out[i], width[i], held[i], steps[i] = self.trial(position[i], R[i], t, ft)
             # a diverged step auto-resets MuJoCo's state, so whatever the trial judged afterwards is meaningless
             # (mj_resetData at the start of each trial clears these counters)
             if any(self.data.warning[w].number for w in bad):

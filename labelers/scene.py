@@ -19,7 +19,8 @@ from graspfactory.factory.core.payloads import SceneState
 TABLE_THICKNESS = 0.05
 
 
-def _embree():
+def embree_module():  # noqa: ANN201  (embreex rtcore_scene module, TriangleMesh class)
+    """(embreex.rtcore_scene, TriangleMesh), imported on first use (a clear error where embreex is missing)."""
     try:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
@@ -130,10 +131,20 @@ class SceneGeometry:
     # ------------------------------------------------------------------------------ rays
     @cached_property
     def _rt(self):
-        rtcore_scene, TriangleMesh = _embree()
+        rtcore_scene, TriangleMesh = embree_module()
         scene = rtcore_scene.EmbreeScene()
         TriangleMesh(scene=scene, vertices=self.vertices.astype(np.float32), indices=self.faces.astype(np.int32))
         return scene
+
+    def occluded(self, o: np.ndarray, d: np.ndarray, max_dist: float) -> np.ndarray:
+        """(n,) bool: any scene surface on the ray o + t·d, 0 <= t <= max_dist, o and d (n, 3) m world (Embree's
+        occlusion query: the same triangles and bounds as :meth:`cast_t`'s first hit, without finding the nearest)."""
+        if len(o) == 0:
+            return np.zeros(0, bool)
+        o = np.ascontiguousarray(o, np.float32).reshape(-1, 3)
+        d = np.ascontiguousarray(d, np.float32).reshape(-1, 3)
+        g = self._rt.run(o, d, dists=np.full(len(o), max_dist, np.float32), query="OCCLUDED")
+        return np.asarray(g) >= 0
 
     def cast_t(self, origins: np.ndarray, directions: np.ndarray, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
         """Lean first-hit query: (t (N,) float32 with inf on a miss, triangle id (N,) int32 with -1 on a miss).

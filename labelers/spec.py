@@ -168,11 +168,6 @@ class PhysicsSpec:
         d = asdict(self)
         return {k: v for k, v in d.items() if k not in RULE_DEFAULTS or v != RULE_DEFAULTS[k]}
 
-    @classmethod
-    def previous(cls, **kw: Any) -> PhysicsSpec:
-        """Settings of the previous trial (no noslip); only for :meth:`GraspSimulator.trial_previous`."""
-        return cls(noslip=0, table_condim=6, **kw)
-
 
 #: Trial-rule fields of :class:`PhysicsSpec` and their defaults (left out of ``to_dict`` at these values).
 RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1}

@@ -25,8 +25,9 @@ radius r along +n from ``approach_clearance`` (0.01) to ``approach_length`` (0.1
 the cylinder's lowest point below z = 0 within the slab's footprint.
 
 **Fewer rays, same labels.** :func:`suction_scores` casts the 21 flatness samples first and the other 60 rim bins
-only where the seal is not already 0, and tests the approach table → axis → rings; :func:`suction_scores_reference`
-casts every ray of every point and gives bit-identical values (tested).
+only where the seal is not already 0, and tests the approach table → axis → rings; the oracle
+:func:`labelers.oracles.suction_scores_reference` casts every ray of every point and gives bit-identical values
+(tested).
 
 **Score** = seal × wrench, 0 in collision (SuctionNet's evaluation zeroes both). The stored ``seal`` and
 ``wrench`` columns are the raw label values (SuctionNet keeps seal per object and collision per scene apart).
@@ -48,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspfactory.labelers.gripper import SuctionCupSpec
-from graspfactory.labelers.scene import SceneGeometry, table_box
+from graspfactory.labelers.scene import SceneGeometry, embree_module, table_box
 
 GRAVITY = 9.8  #: SuctionNet's g (m/s²), unit mass
 WRENCH_MASS = 1.0  #: kg; SuctionNet's wrench label uses a unit mass for every object
@@ -96,9 +97,7 @@ class _ObjectMeshes:
     """Per-object Embree scenes (the seal is computed on an object's own mesh) and surface centroids."""
 
     def __init__(self, geom: SceneGeometry) -> None:
-        from graspfactory.labelers.scene import _embree
-
-        rtcore_scene, TriangleMesh = _embree()
+        rtcore_scene, TriangleMesh = embree_module()
         self.scenes, self.extent = [], np.zeros(geom.num_objects)
         self.centroid = np.zeros((geom.num_objects, 3))
         for k in range(geom.num_objects):
@@ -146,7 +145,7 @@ def wrench_scores(points: np.ndarray, normals: np.ndarray, centre: np.ndarray, m
     return 1.0 - np.minimum(tmax / max_torque, 1.0)
 
 
-def _cup_offsets(cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray, int]:
+def cup_offsets(cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray, int]:
     """Planar offsets (cs, sn) (P,) of the rim bin centres (M, SuctionNet's bin layout), the r/2 ring and the centre."""
     M, r = cup.rim_points, cup.radius
     th = 2 * np.pi * np.arange(M) / M - np.pi + np.pi / M
@@ -160,14 +159,14 @@ def seal_heights(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, o
                  cup: SuctionCupSpec, u: np.ndarray | None = None, v: np.ndarray | None = None,
                  cols: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Heights s (N, P) m of each point's own object above its tangent plane at the cup offsets of
-    :func:`_cup_offsets` (the highest surface there; −inf where the object has no surface), and the scene face
+    :func:`cup_offsets` (the highest surface there; −inf where the object has no surface), and the scene face
     id (N, P) of each hit (−1 on a miss). ``cols`` (C,) int restricts the cast to those offsets: the result is
     then (N, C), column for column bit-identical to the full cast."""
     p = np.asarray(points, float)
     n = np.asarray(normals, float)
     if u is None or v is None:
         u, v = tangent_frames(n)
-    cs, sn, _ = _cup_offsets(cup)
+    cs, sn, _ = cup_offsets(cup)
     if cols is not None:
         cs, sn = cs[cols], sn[cols]
     cs32, sn32 = cs.astype(np.float32), sn.astype(np.float32)
@@ -207,7 +206,7 @@ def seal_from_heights(s: np.ndarray, cup: SuctionCupSpec) -> np.ndarray:
     return np.where(ok, fit * deform, 0.0)
 
 
-def _approach_offsets(cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray]:
+def approach_offsets(cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray]:
     """Tangent-plane offsets (cs, sn) (21,) m of the approach rays: the axis, 8 at r/2, 12 at 0.95 r."""
     r = cup.radius
     a1 = 2 * np.pi * np.arange(8) / 8
@@ -217,7 +216,7 @@ def _approach_offsets(cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray]:
     return cs, sn
 
 
-def _table_collision(geom: SceneGeometry, p: np.ndarray, n: np.ndarray, cup: SuctionCupSpec) -> np.ndarray:
+def table_collision(geom: SceneGeometry, p: np.ndarray, n: np.ndarray, cup: SuctionCupSpec) -> np.ndarray:
     """(N,) bool: the approach cylinder enters the table slab (top z = 0): its lowest point (end disc with the
     lower axis end) below the top face within the slab's footprint. Exact, no rays."""
     r, c0, L = cup.radius, cup.approach_clearance, cup.approach_length
@@ -232,22 +231,11 @@ def _table_collision(geom: SceneGeometry, p: np.ndarray, n: np.ndarray, cup: Suc
     return inside & (low[:, 2] < -1e-6) & (low[:, 2] > -2 * th[2] - L)
 
 
-def _approach_origins(p: np.ndarray, n: np.ndarray, u: np.ndarray, v: np.ndarray, cs: np.ndarray, sn: np.ndarray,
+def approach_origins(p: np.ndarray, n: np.ndarray, u: np.ndarray, v: np.ndarray, cs: np.ndarray, sn: np.ndarray,
                       c0: float) -> np.ndarray:
     """Ray origins (N·Q, 3) float64 m world at the tangent offsets (cs, sn) (Q,), ``c0`` along n above p."""
     return (p[:, None, :] + c0 * n[:, None, :] + cs[None, :, None] * u[:, None, :]
             + sn[None, :, None] * v[:, None, :]).reshape(-1, 3)
-
-
-def _occluded(geom: SceneGeometry, o: np.ndarray, d: np.ndarray, max_dist: float) -> np.ndarray:
-    """(n,) bool: any scene surface on the ray o + t·d, 0 <= t <= max_dist (Embree's occlusion query: the same
-    triangles and bounds as :meth:`SceneGeometry.cast_t`'s first hit, without finding the nearest)."""
-    if len(o) == 0:
-        return np.zeros(0, bool)
-    o = np.ascontiguousarray(o, np.float32).reshape(-1, 3)
-    d = np.ascontiguousarray(d, np.float32).reshape(-1, 3)
-    g = geom._rt.run(o, d, dists=np.full(len(o), max_dist, np.float32), query="OCCLUDED")
-    return np.asarray(g) >= 0
 
 
 def approach_collision(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, cup: SuctionCupSpec,
@@ -261,58 +249,42 @@ def approach_collision(geom: SceneGeometry, points: np.ndarray, normals: np.ndar
     if u is None or v is None:
         u, v = tangent_frames(n)
     c0, L = cup.approach_clearance, cup.approach_length
-    cs, sn = _approach_offsets(cup)
-    col = _table_collision(geom, p, n, cup)
+    cs, sn = approach_offsets(cup)
+    col = table_collision(geom, p, n, cup)
     for cols in (slice(0, 1), slice(1, None)):
         todo = np.flatnonzero(~col)
         if len(todo) == 0:
             break
         q = len(cs[cols])
-        o = _approach_origins(p[todo], n[todo], u[todo], v[todo], cs[cols], sn[cols], c0)
-        hit = _occluded(geom, o, np.repeat(n[todo], q, axis=0), L - c0)
+        o = approach_origins(p[todo], n[todo], u[todo], v[todo], cs[cols], sn[cols], c0)
+        hit = geom.occluded(o, np.repeat(n[todo], q, axis=0), L - c0)
         col[todo] = hit.reshape(len(todo), q).any(axis=1)
     return col
 
 
-def approach_collision_reference(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, cup: SuctionCupSpec,
-                                 u: np.ndarray | None = None, v: np.ndarray | None = None) -> np.ndarray:
-    """Reference for :func:`approach_collision`: every one of the 21 rays of every point (first-hit casts) plus
-    the table test."""
-    p = np.asarray(points, float)
-    n = np.asarray(normals, float)
-    N = len(p)
-    if u is None or v is None:
-        u, v = tangent_frames(n)
-    c0, L = cup.approach_clearance, cup.approach_length
-    cs, sn = _approach_offsets(cup)
-    Q = len(cs)
-    t, _ = geom.cast_t(_approach_origins(p, n, u, v, cs, sn, c0), np.repeat(n, Q, axis=0), L - c0)
-    return np.isfinite(t).reshape(N, Q).any(axis=1) | _table_collision(geom, p, n, cup)
-
-
-def _flatness_columns(cup: SuctionCupSpec) -> np.ndarray:
-    """Columns of :func:`_cup_offsets` the flatness uses (and the seal's first, cheap stage casts): every 6th rim
+def flatness_columns(cup: SuctionCupSpec) -> np.ndarray:
+    """Columns of :func:`cup_offsets` the flatness uses (and the seal's first, cheap stage casts): every 6th rim
     bin, the r/2 ring and the centre."""
-    cs, _, M = _cup_offsets(cup)
+    cs, _, M = cup_offsets(cup)
     return np.concatenate([np.arange(0, M, max(1, M // 12)), np.arange(M, len(cs))])
 
 
-def _prepare(points, normals, object_index):
+def prepare_points(points, normals, object_index):
     p = np.asarray(points, float)
     n = np.asarray(normals, float)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     return p, n, np.asarray(object_index, np.int64)
 
 
-def _finish(geom, p, n, oi, cup, seal, s_sub, prim_sub, collision) -> SuctionScores:
-    """Wrench, flatness (from the heights/face ids (N, F) at :func:`_flatness_columns`) and score."""
+def finish_scores(geom, p, n, oi, cup, seal, s_sub, prim_sub, collision) -> SuctionScores:
+    """Wrench, flatness (from the heights/face ids (N, F) at :func:`flatness_columns`) and score."""
     N = len(p)
     on_obj = (oi >= 0) & (oi < geom.num_objects)
     wrench = np.zeros(N)
     if on_obj.any():
         wrench[on_obj] = wrench_scores(p[on_obj], n[on_obj], object_centroids(geom)[oi[on_obj]], cup.max_torque)
-    cs, sn, _ = _cup_offsets(cup)
-    sub = _flatness_columns(cup)
+    cs, sn, _ = cup_offsets(cup)
+    sub = flatness_columns(cup)
     hit = np.isfinite(s_sub)
     hn = geom.face_normals.astype(np.float32)[np.maximum(prim_sub, 0)]
     dots = np.abs(np.einsum("nkj,nj->nk", hn, n.astype(np.float32))) * hit
@@ -326,11 +298,11 @@ def suction_scores(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray,
     """Seal, wrench, flatness, collision and score for N suction points. points (N, 3) m world; normals (N, 3)
     outward; object_index (N,) int (−1 table: all scores 0).
 
-    Same values as :func:`suction_scores_reference` (every ray of every point), with less work: the seal first
+    Same values as the oracle :func:`labelers.oracles.suction_scores_reference` (every ray of every point), with less work: the seal first
     casts only the flatness samples (every 6th rim bin, the r/2 ring, the centre: 21 of 81 rays); a point with an
     empty rim bin or a > 5 mm rise among them has seal 0 whatever the other bins hold, so the other 60 rim bins
     are cast only for the rest. The approach test is staged likewise (:func:`approach_collision`)."""
-    p, n, oi = _prepare(points, normals, object_index)
+    p, n, oi = prepare_points(points, normals, object_index)
     N = len(p)
     if N == 0:
         z = np.zeros(0)
@@ -338,7 +310,7 @@ def suction_scores(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray,
     u, v = tangent_frames(n)
     M = cup.rim_points
     on_obj = (oi >= 0) & (oi < geom.num_objects)
-    sub = _flatness_columns(cup)
+    sub = flatness_columns(cup)
     s_sub, prim_sub = seal_heights(geom, p, n, oi, cup, u, v, cols=sub)
     rim_sub = sub < M
     cheap_fail = ~np.all(np.isfinite(s_sub[:, rim_sub]), axis=1) | np.any(s_sub > SEAL_PROTRUDE, axis=1)
@@ -347,29 +319,11 @@ def suction_scores(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray,
     if len(go):
         rest = np.setdiff1d(np.arange(M), sub)
         s_rest, _ = seal_heights(geom, p[go], n[go], oi[go], cup, u[go], v[go], cols=rest)
-        s = np.full((len(go), len(_cup_offsets(cup)[0])), -np.inf)
+        s = np.full((len(go), len(cup_offsets(cup)[0])), -np.inf)
         s[:, sub], s[:, rest] = s_sub[go], s_rest
         seal[go] = seal_from_heights(s, cup)
     collision = approach_collision(geom, p, n, cup, u, v)
-    return _finish(geom, p, n, oi, cup, seal, s_sub, prim_sub, collision)
-
-
-def suction_scores_reference(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, object_index: np.ndarray,
-                             cup: SuctionCupSpec) -> SuctionScores:
-    """Reference for :func:`suction_scores`: all 81 seal rays and all 21 approach rays of every point (first-hit
-    casts), batched; the figure the fast path is checked and timed against."""
-    p, n, oi = _prepare(points, normals, object_index)
-    N = len(p)
-    if N == 0:
-        z = np.zeros(0)
-        return SuctionScores(z, z, z, np.zeros(0, bool), z)
-    u, v = tangent_frames(n)
-    on_obj = (oi >= 0) & (oi < geom.num_objects)
-    s, prim = seal_heights(geom, p, n, oi, cup, u, v)
-    seal = np.where(on_obj, seal_from_heights(s, cup), 0.0)
-    sub = _flatness_columns(cup)
-    collision = approach_collision_reference(geom, p, n, cup, u, v)
-    return _finish(geom, p, n, oi, cup, seal, s[:, sub], prim[:, sub], collision)
+    return finish_scores(geom, p, n, oi, cup, seal, s_sub, prim_sub, collision)
 
 
 def visible_mask(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, T_world_cam: np.ndarray,
@@ -492,13 +446,3 @@ def flatness_knn(points: np.ndarray, normals: np.ndarray, query: np.ndarray, k: 
     _, idx = cKDTree(P).query(P[q], k=min(k, len(P)))
     idx = idx.reshape(len(q), -1)
     return flatness_from_neighbours(Nn[q], P[idx], Nn[idx], np.ones(idx.shape, bool))
-
-
-def suction_scores_loop(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, object_index: np.ndarray,
-                        cup: SuctionCupSpec) -> SuctionScores:
-    """Reference: the scores computed one point at a time (a straightforward per-point loop over
-    :func:`suction_scores_reference`: every ray of that point)."""
-    outs = [suction_scores_reference(geom, points[i:i + 1], normals[i:i + 1], object_index[i:i + 1], cup)
-            for i in range(len(points))]
-    cat = lambda f: np.concatenate([getattr(o, f) for o in outs]) if outs else np.zeros(0)  # noqa: E731
-    return SuctionScores(cat("seal"), cat("wrench"), cat("flatness"), cat("collision").astype(bool), cat("score"))

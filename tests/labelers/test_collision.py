@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, make_state, resting
-from graspfactory.labelers.collision import SceneCollider, check_collision, check_collision_loop, finger_contacts
+from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
+from graspfactory.labelers.oracles import check_collision_loop
 from graspfactory.labelers.scene import SceneGeometry
 
 BOX = 0.045

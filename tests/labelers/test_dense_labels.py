@@ -12,7 +12,9 @@ import pytest
 from graspfactory.factory.core.payloads import SceneState
 from graspfactory.factory.testing.assets import box_asset, cylinder_asset, random_convex, sphere_asset
 from graspfactory.factory.testing.labelers import TOP_DOWN, pose
-from graspfactory.labelers import dense
+from graspfactory.labelers import dense, oracles
+from graspfactory.labelers.dense.config import cell_rotations
+from graspfactory.labelers.dense.labels import asset_parts, single_object_geometry
 from graspfactory.labelers.gripper import preset
 
 pytest.importorskip("embreex")
@@ -32,8 +34,8 @@ def _rotz(a: float) -> np.ndarray:
 
 def _cells(asset, gripper, p, R0, angles=(0.0,), depths=dense.GRASPNET_DEPTHS, **cfg):
     c = dense.DenseConfig(**cfg)
-    geom = dense._single_object_geometry(asset)
-    obs = dense.Obstacles.from_parts(dense.asset_parts(asset), c.sample_spacing)
+    geom = single_object_geometry(asset)
+    obs = dense.Obstacles.from_parts(asset_parts(asset), c.sample_spacing)
     return dense.label_cells(geom, obs, gripper, np.asarray(p, float), np.asarray(R0, float)[None] if np.ndim(R0) == 2
                              else np.asarray(R0, float), np.asarray(angles, float), depths, c)
 
@@ -156,10 +158,10 @@ def test_batched_collision_matches_fcl(gn):
     obj = random_convex(np.random.default_rng(3), size=0.07)
     pts = dense.object_points(obj.vertices, obj.faces, 0.005)[::40][:4]
     cfg = dense.DenseConfig(views=60)
-    geom = dense._single_object_geometry(obj)
-    obs = dense.Obstacles.from_parts(dense.asset_parts(obj), cfg.sample_spacing)
+    geom = single_object_geometry(obj)
+    obs = dense.Obstacles.from_parts(asset_parts(obj), cfg.sample_spacing)
     R0 = dense.grid_frames(cfg.views, np.zeros(1))
-    Rva = dense._rotations(R0, cfg.angle_values).reshape(-1, 3, 3)
+    Rva = cell_rotations(R0, cfg.angle_values).reshape(-1, 3, 3)
     boxes = dense.HandBoxes.of(gn)
     half, centre = swept_boxes(gn, gn.max_opening, 0.0)
     col = SceneCollider(geom)
@@ -200,7 +202,7 @@ def test_fast_hand_hits_equal_the_reference(gn, shape):
     obj = {"convex": lambda: random_convex(np.random.default_rng(5), size=0.09), "three_parts": _three_part_asset,
            "box": lambda: box_asset((0.12, 0.06, 0.04))}[shape]()
     cfg = dense.DenseConfig(views=60)
-    obs = dense.Obstacles.from_parts(dense.asset_parts(obj), cfg.sample_spacing)
+    obs = dense.Obstacles.from_parts(asset_parts(obj), cfg.sample_spacing)
     R0 = dense.grid_frames(cfg.views, np.zeros(1))
     boxes = dense.HandBoxes.of(gn)
     surf = dense.object_points(obj.vertices, obj.faces, 0.005)
@@ -209,7 +211,7 @@ def test_fast_hand_hits_equal_the_reference(gn, shape):
     n_hit = 0
     for p in pts:
         for ang, dep in settings:
-            ref = dense.hand_hits_reference(p, R0, ang, dep, boxes, obs)
+            ref = oracles.hand_hits_reference(p, R0, ang, dep, boxes, obs)
             fast = dense.hand_hits(p, R0, ang, dep, boxes, obs)
             np.testing.assert_array_equal(fast, ref)
             n_hit += int(ref.sum())
@@ -223,7 +225,7 @@ def test_fast_labels_and_scene_masks_equal_the_reference(gn):
     b = random_convex(np.random.default_rng(2), size=0.06, name="b")
     cfg = dense.DenseConfig(voxel=0.02)
     labs = [dense.dense_object_labels(x, gn, cfg) for x in (a, b)]
-    refs = [dense.dense_object_labels(x, gn, cfg, reference=True) for x in (a, b)]
+    refs = [oracles.dense_object_labels_reference(x, gn, cfg) for x in (a, b)]
     for lab, ref in zip(labs, refs, strict=True):
         np.testing.assert_array_equal(lab.collision, ref.collision)
         np.testing.assert_array_equal(lab.scores, ref.scores)
@@ -231,7 +233,7 @@ def test_fast_labels_and_scene_masks_equal_the_reference(gn):
     st = SceneState(assets=(a, b), T_world_obj=np.stack([pose([0.15, 0.15, 0.02]), pose([0.2, 0.16, 0.03])]),
                     workspace_min=np.array([0.0, 0.0, -0.05]), workspace_max=np.array([0.3, 0.3, 0.25]),
                     table_size=np.array([0.6, 0.6]))
-    for m, r in zip(dense.scene_collision_masks(labs, st, gn), dense.scene_collision_masks(labs, st, gn, reference=True),
+    for m, r in zip(dense.scene_collision_masks(labs, st, gn), oracles.scene_collision_masks_reference(labs, st, gn),
                     strict=True):
         np.testing.assert_array_equal(m, r)
 

@@ -6,13 +6,8 @@ import pytest
 from graspfactory.factory.core.payloads import NEVER_MU, Sampler
 from graspfactory.factory.testing.labelers import box_asset, make_state, pose, sphere_asset
 from graspfactory.labelers.collision import finger_contacts
-from graspfactory.labelers.quality import (
-    force_closure,
-    min_friction,
-    min_mu_loop,
-    min_mu_over_list,
-    wrench_closure_check,
-)
+from graspfactory.labelers.oracles import min_mu_loop, wrench_closure_check
+from graspfactory.labelers.quality import force_closure, min_friction, min_mu_over_list
 from graspfactory.labelers.samplers import (
     antipodal_pairs,
     fibonacci_views,

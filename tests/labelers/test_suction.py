@@ -9,21 +9,19 @@ import pytest
 from graspfactory.factory.testing.assets import asset_from_mesh
 from graspfactory.factory.testing.labelers import box_asset, cylinder_asset, make_state, pose, resting, sphere_asset
 from graspfactory.labelers.gripper import SuctionCupSpec
+from graspfactory.labelers.oracles import approach_collision_reference, suction_scores_loop, suction_scores_reference
 from graspfactory.labelers.scene import SceneGeometry
 from graspfactory.labelers.suction import (
     GRAVITY,
     SEAL_FIT_GAIN,
     SEAL_PROTRUDE,
-    _approach_offsets,
-    _flatness_columns,
-    _table_collision,
     approach_collision,
-    approach_collision_reference,
+    approach_offsets,
+    flatness_columns,
     flatness_knn,
     seal_heights,
     suction_scores,
-    suction_scores_loop,
-    suction_scores_reference,
+    table_collision,
     tangent_frames,
     visible_mask,
     visible_surface_points,
@@ -214,7 +212,7 @@ def test_fast_path_equals_every_ray_reference_on_a_mixed_scene():
     # the mix exercises every branch: seals rejected by the cheap stage, by the full rim only, and passed
     nn = n / np.linalg.norm(n, axis=1, keepdims=True)
     s, _ = seal_heights(g, p, nn, o, CUP)
-    M, sub = CUP.rim_points, _flatness_columns(CUP)
+    M, sub = CUP.rim_points, flatness_columns(CUP)
     cheap_fail = ~np.isfinite(s[:, sub[sub < M]]).all(axis=1) | (s[:, sub] > SEAL_PROTRUDE).any(axis=1)
     full_fail = ~np.isfinite(s[:, :M]).all(axis=1) | (s > SEAL_PROTRUDE).any(axis=1)
     assert np.all(full_fail[cheap_fail])  # the cheap test only rejects what the full test rejects
@@ -222,8 +220,8 @@ def test_fast_path_equals_every_ray_reference_on_a_mixed_scene():
     assert cheap_fail.sum() > 100 and late.sum() > 0 and (ref.seal > 0.5).sum() > 100
     assert np.all(fast.seal[cheap_fail | late] == 0.0)
     # collisions by the table, by the axis ray and by the rings alone (axis free)
-    cs, sn = _approach_offsets(CUP)
-    table = _table_collision(g, p, nn, CUP)
+    cs, sn = approach_offsets(CUP)
+    table = table_collision(g, p, nn, CUP)
     from graspfactory.labelers.suction import tangent_frames as tf
     u, _ = tf(nn)
     t_axis, _ = g.cast_t(p + CUP.approach_clearance * nn, nn, CUP.approach_length - CUP.approach_clearance)

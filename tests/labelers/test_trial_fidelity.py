@@ -11,6 +11,7 @@ from graspfactory.factory.core.frames import frame_from_axes
 from graspfactory.factory.core.payloads import GraspOutcome
 from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, clutter_state, make_record, make_state, resting
 from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
+from graspfactory.labelers.oracles import PreviousTrialSimulator
 from graspfactory.labelers.physics import PAD_SOLREF, GraspSimulator, grasp_trials
 from graspfactory.labelers.quality import min_friction
 from graspfactory.labelers.samplers import sample_surface_normal
@@ -70,8 +71,8 @@ def test_thin_plate_and_a_grasp_3mm_below_the_top_edge_hold(sim, scene, franka):
     assert GraspOutcome(out) == GraspOutcome.SUCCESS and held == 0
     assert w == pytest.approx(BOX, abs=1e-3)  # measured gap between the pressed faces, not the soft pad opening
     # the previous trial (fast slammed close) loses that grasp: the regression this test guards
-    prev = GraspSimulator(scene, franka, PhysicsSpec.previous())
-    assert GraspOutcome(prev.trial_previous(_top(franka, 0.15, 0.15, BOX - 0.003), TOP_DOWN, 0)[0]) \
+    prev = PreviousTrialSimulator(scene, franka)
+    assert GraspOutcome(prev.trial(_top(franka, 0.15, 0.15, BOX - 0.003), TOP_DOWN, 0)[0]) \
         != GraspOutcome.SUCCESS
 
 
