@@ -11,8 +11,9 @@ from graspfactory.factory.core.frames import frame_from_axes
 from graspfactory.factory.core.payloads import GraspOutcome
 from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, clutter_state, make_record, make_state, resting
 from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
+from graspfactory.labelers.hand_model import PAD_SOLREF
 from graspfactory.labelers.oracles import PreviousTrialSimulator
-from graspfactory.labelers.physics import PAD_SOLREF, GraspSimulator, grasp_trials
+from graspfactory.labelers.physics import GraspSimulator, grasp_trials
 from graspfactory.labelers.quality import min_friction
 from graspfactory.labelers.samplers import sample_surface_normal
 from graspfactory.labelers.scene import SceneGeometry
