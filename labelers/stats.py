@@ -8,7 +8,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from graspfactory.factory.core.payloads import GraspOutcome, LabelSet
+from graspfactory.factory.core.payloads import GraspOutcome, GraspTable, LabelSet, PointCloud, PointLabels, SuctionTable
 
 #: μ threshold at which the analytic label counts as positive in the summary (GraspNet's loadGrasp default).
 SUMMARY_MU = 0.4
@@ -104,8 +104,8 @@ def observed_share(points: np.ndarray, cloud_points: np.ndarray, radius: float =
     return np.isfinite(d)
 
 
-def label_summary(labelsets: Iterable[LabelSet], mu: float = SUMMARY_MU, clouds: Any = None,
-                  pair_mu: Any = None) -> dict[str, Any]:
+def label_summary(labelsets: Iterable[LabelSet], mu: float = SUMMARY_MU, clouds: Iterable[PointCloud] | None = None,
+                  pair_mu: Iterable[np.ndarray] | None = None) -> dict[str, Any]:
     """JSON-ready summary of many scenes' labels.
 
     Keys: ``scenes``; ``grasps`` {rows, collision_free, force_closure (min_mu <= mu, collision-free),
@@ -134,71 +134,97 @@ def label_summary(labelsets: Iterable[LabelSet], mu: float = SUMMARY_MU, clouds:
     for ls in labelsets:
         n += 1
         G = ls.grasps
-        free = ~G.collision
-        an = free & (G.min_mu <= mu + 1e-6)
-        ran = G.physics != GraspOutcome.NOT_RUN
-        ph = G.physics == GraspOutcome.SUCCESS
-        g["rows"] += len(G)
-        g["collision_free"] += int(free.sum())
-        g["force_closure"] += int(an.sum())
-        g["physics_run"] += int(ran.sum())
-        g["physics_success"] += int(ph.sum())
-        g["success"] += int(G.success.sum())
-        ag["trials"] += int(ran.sum())
-        ag["tp"] += int((an & ph & ran).sum())
-        ag["fp"] += int((an & ~ph & ran).sum())
-        ag["fn"] += int((~an & ph & ran).sum())
-        ag["tn"] += int((~an & ~ph & ran).sum())
+        free, ran, ph = _count_grasps(g, G, mu)
+        _count_agreement(ag, free & (G.min_mu <= mu + 1e-6), ph, ran)
         if pm is not None:
-            fr = np.asarray(pm[n - 1], float)
-            o = np.asarray(G.object_index, np.int64)
-            ok = (o >= 0) & (o < len(fr))
-            at = np.where(ok, fr[np.clip(o, 0, max(len(fr) - 1, 0))] if len(fr) else 0.0, np.nan)
-            anp = free & ok & (G.min_mu <= at + 1e-6)
-            agp["trials"] += int(ran.sum())
-            agp["tp"] += int((anp & ph & ran).sum())
-            agp["fp"] += int((anp & ~ph & ran).sum())
-            agp["fn"] += int((~anp & ph & ran).sum())
-            agp["tn"] += int((~anp & ~ph & ran).sum())
+            _count_agreement(agp, free & _below_pair_mu(G, np.asarray(pm[n - 1], float)), ph, ran)
         outcomes += np.bincount(np.asarray(G.physics, np.int64), minlength=len(GraspOutcome))[: len(GraspOutcome)]
-        S = ls.suction
-        s["rows"] += len(S)
-        s["collision"] += int(np.sum(S.collision))
-        s["score_gt_0_5"] += int(np.sum(S.score > 0.5))
-        s["score_sum"] += float(np.sum(S.score))
-        hist += np.histogram(np.clip(S.score, 0, 1), bins=SCORE_EDGES)[0]
-        P = ls.point_labels
-        p["rows"] += len(P)
-        p["contact"] += int(np.sum(P.contact))
-        p["graspness_sum"] += float(np.sum(P.graspness))
-        p["graspable"] += int(np.sum(P.graspness > GRASPABLE))
-        if cl is not None:
-            c = cl[n - 1]
-            s["observed"] += int(observed_share(S.point, c.points).sum())
-            if len(P) == len(c):
-                on = np.asarray(c.object_index) >= 0
-                p["object_rows"] += int(on.sum())
-                p["graspable_object"] += int(np.sum(P.graspness[on] > GRASPABLE))
+        hist += _count_suction(s, ls.suction, None if cl is None else cl[n - 1])
+        _count_points(p, ls.point_labels, None if cl is None else cl[n - 1])
+    return _summary(n, mu, g, ag, agp if pm is not None else None, outcomes, s, hist, p, observed=cl is not None)
 
-    def frac(a: float, b: float) -> float | None:
-        return float(a) / float(b) if b else None
 
-    grasps = dict(g)
+def _count_grasps(g: dict[str, int], G: GraspTable, mu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Add one scene's grasp rows to the counts ``g``; returns its (collision-free, trial run, trial success) (N,)
+    bool masks."""
+    free = ~G.collision
+    ran = G.physics != GraspOutcome.NOT_RUN
+    ph = G.physics == GraspOutcome.SUCCESS
+    g["rows"] += len(G)
+    g["collision_free"] += int(free.sum())
+    g["force_closure"] += int((free & (G.min_mu <= mu + 1e-6)).sum())
+    g["physics_run"] += int(ran.sum())
+    g["physics_success"] += int(ph.sum())
+    g["success"] += int(G.success.sum())
+    return free, ran, ph
+
+
+def _below_pair_mu(G: GraspTable, fr: np.ndarray) -> np.ndarray:
+    """(N,) bool: the row's μ* is at or below the pair friction ``fr`` (K,) of its object (False off the objects)."""
+    o = np.asarray(G.object_index, np.int64)
+    ok = (o >= 0) & (o < len(fr))
+    at = np.where(ok, fr[np.clip(o, 0, max(len(fr) - 1, 0))] if len(fr) else 0.0, np.nan)
+    return ok & (G.min_mu <= at + 1e-6)
+
+
+def _count_agreement(acc: dict[str, int], an: np.ndarray, ph: np.ndarray, ran: np.ndarray) -> None:
+    """Add the confusion counts of the analytic label ``an`` against the trial's ``ph`` over the trials ``ran``."""
+    acc["trials"] += int(ran.sum())
+    acc["tp"] += int((an & ph & ran).sum())
+    acc["fp"] += int((an & ~ph & ran).sum())
+    acc["fn"] += int((~an & ph & ran).sum())
+    acc["tn"] += int((~an & ~ph & ran).sum())
+
+
+def _count_suction(s: dict[str, Any], S: SuctionTable, cloud: PointCloud | None) -> np.ndarray:
+    """Add one scene's suction rows to ``s`` (``observed`` only with the scene's fused ``cloud``); returns the
+    scene's score histogram over :data:`SCORE_EDGES`, (len − 1,) int64."""
+    s["rows"] += len(S)
+    s["collision"] += int(np.sum(S.collision))
+    s["score_gt_0_5"] += int(np.sum(S.score > 0.5))
+    s["score_sum"] += float(np.sum(S.score))
+    if cloud is not None:
+        s["observed"] += int(observed_share(S.point, cloud.points).sum())
+    return np.histogram(np.clip(S.score, 0, 1), bins=SCORE_EDGES)[0]
+
+
+def _count_points(p: dict[str, Any], P: PointLabels, cloud: PointCloud | None) -> None:
+    """Add one scene's per-point labels to ``p`` (the object points' share only with the scene's fused ``cloud``
+    the labels are of)."""
+    p["rows"] += len(P)
+    p["contact"] += int(np.sum(P.contact))
+    p["graspness_sum"] += float(np.sum(P.graspness))
+    p["graspable"] += int(np.sum(P.graspness > GRASPABLE))
+    if cloud is not None and len(P) == len(cloud):
+        on = np.asarray(cloud.object_index) >= 0
+        p["object_rows"] += int(on.sum())
+        p["graspable_object"] += int(np.sum(P.graspness[on] > GRASPABLE))
+
+
+def _frac(a: float, b: float) -> float | None:
+    return float(a) / float(b) if b else None
+
+
+def _summary(n: int, mu: float, g: dict[str, int], ag: dict[str, int], agp: dict[str, int] | None,
+             outcomes: np.ndarray, s: dict[str, Any], hist: np.ndarray, p: dict[str, Any], *,
+             observed: bool) -> dict[str, Any]:
+    """The :func:`label_summary` dict from the counts (rates and means added)."""
+    grasps: dict[str, Any] = dict(g)
     for k in ("collision_free", "force_closure", "physics_run", "success"):
-        grasps[f"{k}_rate"] = frac(g[k], g["rows"])
-    grasps["physics_success_rate"] = frac(g["physics_success"], g["physics_run"])
-    agreement = dict(ag, analytic_vs_physics=frac(ag["tp"] + ag["tn"], ag["trials"]), mu=mu)
+        grasps[f"{k}_rate"] = _frac(g[k], g["rows"])
+    grasps["physics_success_rate"] = _frac(g["physics_success"], g["physics_run"])
+    agreement = dict(ag, analytic_vs_physics=_frac(ag["tp"] + ag["tn"], ag["trials"]), mu=mu)
     return {
         "scenes": n,
         "grasps": grasps,
         "agreement": agreement,
-        "agreement_at_pair_mu": (dict(agp, analytic_vs_physics=frac(agp["tp"] + agp["tn"], agp["trials"]))
-                                 if pm is not None else None),
+        "agreement_at_pair_mu": (dict(agp, analytic_vs_physics=_frac(agp["tp"] + agp["tn"], agp["trials"]))
+                                 if agp is not None else None),
         "outcomes": {o.name: int(outcomes[o.value]) for o in GraspOutcome},
         "suction": {"rows": s["rows"], "collision": s["collision"], "score_gt_0.5": s["score_gt_0_5"],
-                    "mean_score": frac(s["score_sum"], s["rows"]), "score_edges": list(SCORE_EDGES),
-                    "score_hist": hist.tolist(), "observed": s["observed"] if cl is not None else None},
-        "points": {"rows": p["rows"], "contact": p["contact"], "mean_graspness": frac(p["graspness_sum"], p["rows"]),
-                   "graspable": p["graspable"], "object_rows": p["object_rows"] if cl is not None else None,
-                   "graspable_object_share": frac(p["graspable_object"], p["object_rows"]) if cl is not None else None},
+                    "mean_score": _frac(s["score_sum"], s["rows"]), "score_edges": list(SCORE_EDGES),
+                    "score_hist": hist.tolist(), "observed": s["observed"] if observed else None},
+        "points": {"rows": p["rows"], "contact": p["contact"], "mean_graspness": _frac(p["graspness_sum"], p["rows"]),
+                   "graspable": p["graspable"], "object_rows": p["object_rows"] if observed else None,
+                   "graspable_object_share": _frac(p["graspable_object"], p["object_rows"]) if observed else None},
     }
