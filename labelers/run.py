@@ -36,7 +36,7 @@ from graspfactory.factory.core.payloads import (
 )
 from graspfactory.factory.core.registry import Registry
 from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
-from graspfactory.labelers.gripper import GripperSpec
+from graspfactory.labelers.gripper import GripperSpec, preset
 from graspfactory.labelers.physics import grasp_trials
 from graspfactory.labelers.quality import min_friction, min_mu_over_list
 from graspfactory.labelers.samplers import SAMPLERS, Candidates, widest_run_middle
@@ -86,10 +86,10 @@ def source_points(ctx: LabelContext, on: str, n: int, rng: np.random.Generator,
 
 
 def sample_candidates(ctx: LabelContext, s: SamplerSpec, rng: np.random.Generator) -> Candidates:
-    """Candidates of the registered sampler ``s.type`` (:data:`labelers.samplers.SAMPLERS`) on ``s.on``."""
+    """Candidates of the registered sampler ``s.type`` (:data:`labelers.samplers.SAMPLERS`) on ``s.surface``."""
     kind = SAMPLERS.get(s.type)
-    pts, nrm, obj = source_points(ctx, s.on, kind.pool(s), rng)
-    cast = ctx.geom.cast if s.on == "mesh" else None
+    pts, nrm, obj = source_points(ctx, s.surface, kind.pool(s), rng)
+    cast = ctx.geom.cast if s.surface == "mesh" else None
     return kind(pts, nrm, rng, object_index=obj, **kind.arguments(s, ctx.gripper, len(pts), cast))
 
 
@@ -202,13 +202,13 @@ def label_grasps(ctx: LabelContext, rng: np.random.Generator) -> GraspTable:
 
 def suction_points(ctx: LabelContext, spec: SuctionLabelsSpec, rng: np.random.Generator
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Suction points (n, 3) m world, outward normals, object index, drawn ``spec.on``: ``visible`` mesh points
+    """Suction points (n, 3) m world, outward normals, object index, drawn on ``spec.surface``: ``visible`` mesh points
     the scene's cameras see (true normals), ``cloud`` object points of the fused cloud, ``mesh`` the whole surface."""
-    if spec.on == "visible":
+    if spec.surface == "visible":
         v = ctx.record.views
         hw = tuple(int(x) for x in np.asarray(v.depth).shape[1:3])
         return visible_surface_points(ctx.geom, spec.points, rng, np.asarray(v.T_world_cam), np.asarray(v.K), hw)
-    if spec.on == "cloud":
+    if spec.surface == "cloud":
         p, n, o = source_points(ctx, "cloud", 10 * spec.points, rng, objects_only=True)
         keep = np.flatnonzero(o >= 0)[: spec.points]  # object points only: SuctionNet labels objects
         return p[keep], n[keep], o[keep]
@@ -248,8 +248,6 @@ def run_labels(labels: LabelsSpec, gripper: GripperSpec | None, record: SceneRec
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"run_labels needs a numpy.random.Generator, got {type(rng).__name__}")
     if gripper is None:  # a spec with labels but no gripper: the Franka hand, VGN's gripper
-        from graspfactory.labelers.gripper import preset
-
         gripper = preset("franka")
     r_grasp, r_suction, r_points = rng.spawn(3)
     ctx = LabelContext(labels, gripper, record, SceneGeometry(record.scene))

@@ -105,7 +105,7 @@ def rotate_about_z(R: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return R @ Rz
 
 
-@sampler("surface_normal", keys=("on", "points", "yaws", "depth", "keep"), pool=lambda s: max(4 * s.points, 256),
+@sampler("surface_normal", keys=("surface", "points", "yaws", "depth", "keep"), pool=lambda s: max(4 * s.points, 256),
          arguments=lambda s, g, n, cast: dict(n_points=s.points, yaws=s.yaws, depth=s.depth, tip_offset=g.tip_offset))
 def sample_surface_normal(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, *,
                           n_points: int = 120, yaws: int = 6, depth: tuple[float, float] = (-0.005, 0.055),
@@ -115,7 +115,7 @@ def sample_surface_normal(points: np.ndarray, normals: np.ndarray, rng: np.rando
     the inward normal, fingertip depth ~ U(depth), and ``yaws`` angles over [0, π] inclusive
     (``np.linspace(0, π, yaws)``, as VGN, so 0 and π are both tried). Yaw 0 closes along VGN's yaw-0 finger
     axis (:func:`_reference_closing`), so yaw j here is VGN's yaw j. VGN's recipe samples the fused cloud
-    (``on: cloud`` in the vgn specs). Rows are point-major:
+    (``surface: cloud`` in the vgn specs). Rows are point-major:
     row = i * yaws + j. points/normals : (M, 3) world, normals outward unit."""
     points = np.asarray(points, float)
     normals = np.asarray(normals, float)
@@ -173,7 +173,7 @@ def antipodal_pairs(p1: np.ndarray, n1: np.ndarray, cast: Callable, rng: np.rand
     return keep, p2[keep], n2[keep], w[keep]
 
 
-@sampler("antipodal", keys=("on", "pairs", "mu", "rolls", "depth"), defaults={"depth": (0.0, 0.02)},
+@sampler("antipodal", keys=("surface", "pairs", "mu", "rolls", "depth"), defaults={"depth": (0.0, 0.02)},
          pool=lambda s: max(8 * s.pairs, 512),
          arguments=lambda s, g, n, cast: dict(cast=cast, n_pairs=s.pairs, mu=s.mu, rolls=s.rolls, depth=s.depth,
                                               tip_offset=g.tip_offset, max_width=g.max_opening))
@@ -274,7 +274,7 @@ def graspnet_frames(views: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return rotate_about_z(np.repeat(R0, A, axis=0), np.tile(np.asarray(angles, float), V))
 
 
-@sampler("grid", keys=("on", "points", "views", "angles", "depths"), defaults={"points": 64}, pool=lambda s: s.points,
+@sampler("grid", keys=("surface", "points", "views", "angles", "depths"), defaults={"points": 64}, pool=lambda s: s.points,
          arguments=lambda s, g, n, cast: dict(n_points=n, views=s.views, angles=s.angles, depths=s.depths,
                                               tip_offset=g.tip_offset, point_index=np.arange(n)))
 def sample_grid(points: np.ndarray, normals: np.ndarray | None, rng: np.random.Generator, *, n_points: int = 64,

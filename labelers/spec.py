@@ -15,13 +15,18 @@ YAML form (every key optional except where noted; unknown keys are rejected)::
 Sampler keys by type (each type is a registration in ``labelers.samplers.SAMPLERS``, which also holds its keys):
 
 * ``surface_normal`` (VGN): ``points`` (120), ``yaws`` (6, over [0, π] inclusive as VGN), ``depth``
-  ([-0.005, 0.055] m: how far the fingertips reach below the surface point, uniform), ``on``
-  (``mesh`` | ``cloud``), ``keep`` (``all`` rows, or ``widest_run``: one row per point, VGN's rule).
+  ([-0.005, 0.055] m: how far the fingertips reach below the surface point, uniform), ``surface``
+  (``mesh`` | ``cloud``: where the reference points are drawn), ``keep`` (``all`` rows, or ``widest_run``: one row per point, VGN's rule).
 * ``antipodal``: ``pairs`` (200), ``mu`` (0.5, friction-cone half-angle atan μ for pair acceptance),
   ``rolls`` (4 approach directions about the closing axis), ``depth`` ([0.0, 0.02] m, fingertip depth
-  beyond the contact line), ``on``.
+  beyond the contact line), ``surface``.
 * ``grid`` (GraspNet): ``points`` (64), ``views`` (60 Fibonacci views), ``angles`` (12 in-plane angles
-  over [0, π)), ``depths`` ([0.01, 0.02, 0.03, 0.04] m), ``on``.
+  over [0, π)), ``depths`` ([0.01, 0.02, 0.03, 0.04] m), ``surface``.
+
+``surface`` was called ``on`` in spec version 1 (until graspfactory 0.x, issue 22): YAML 1.1 (PyYAML) reads the key
+``on`` as the boolean ``True``, so a spec scripted through ``yaml.safe_load``/``safe_dump`` came back refused. The old
+key (and PyYAML's ``True``) is still read, with a :class:`DeprecationWarning`; the content hash is of the version-1
+canonical form (:meth:`LabelsSpec.hash_dict`), so a spec hashes the same under either name.
 
 Gripper YAML files hold the :class:`labelers.gripper.GripperSpec` fields (``preset: franka`` first
 inherits a preset, the other keys override it); ``palm`` is ``{length, width, thickness}``.
@@ -30,6 +35,7 @@ inherits a preset, the other keys override it); ``palm`` is ``{length, width, th
 from __future__ import annotations
 
 import pathlib
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
@@ -62,7 +68,7 @@ class SamplerSpec:
     """Candidate sampler. Fields not used by ``type`` keep their defaults and are left out of to_dict."""
 
     type: str = "surface_normal"
-    on: str = "mesh"
+    surface: str = "mesh"
     points: int = 120
     yaws: int = 6
     depth: tuple[float, float] = (-0.005, 0.055)
@@ -196,15 +202,15 @@ SUCTION_SOURCES = ("visible", "cloud", "mesh")
 
 @dataclass(frozen=True)
 class SuctionLabelsSpec:
-    """SuctionNet-1Billion suction labels (see :mod:`labelers.suction`) on ``points`` points drawn ``on`` the
-    observed surface by default (:data:`SUCTION_SOURCES`)."""
+    """SuctionNet-1Billion suction labels (see :mod:`labelers.suction`) on ``points`` points drawn on the
+    ``surface`` :data:`SUCTION_SOURCES` names (the observed surface by default; spec version 1 called it ``on``)."""
 
     points: int = 1024
-    on: str = "visible"
+    surface: str = "visible"
     cup: SuctionCupSpec = SuctionCupSpec()
 
     def to_dict(self) -> dict[str, Any]:
-        return {"points": self.points, "on": self.on, "cup": self.cup.to_dict()}
+        return {"points": self.points, "surface": self.surface, "cup": self.cup.to_dict()}
 
 
 #: Graspness normalisation: min-max per ``object`` (default), over the ``scene``'s object points (GSNet's
@@ -248,6 +254,18 @@ class LabelsSpec:
             "suction": self.suction.to_dict() if self.suction else False,
             "graspness": self.graspness.to_dict() if self.graspness else False,
         }
+
+    def hash_dict(self) -> dict[str, Any]:
+        """What a spec's content hash is computed from (``factory.spec.SceneSpec.hash_dict``): :meth:`to_dict` in the
+        version-1 canonical form, which names ``surface`` ``on`` (:data:`V1_NAMES`) — so the hashes, and the datasets
+        they name, stay those of the specs written before the rename."""
+        d = self.to_dict()
+        for section in (d.get("grasps") or {}).get("sampler"), d.get("suction"):
+            if isinstance(section, dict):
+                for new, old in V1_NAMES.items():
+                    if new in section:
+                        section[old] = section.pop(new)
+        return d
 
     @classmethod
     def from_dict(cls, d: Any, ctx: Ctx | None = None) -> LabelsSpec:
@@ -319,6 +337,35 @@ def _section(parse: Callable[[Any, Ctx], Any], default: Any) -> Check:
     return lambda c, v: _optional(c, v, parse, default)
 
 
+#: Keys renamed since spec version 1: new name -> version-1 name (the name the content hash keeps).
+V1_NAMES: dict[str, str] = {"surface": "on"}
+#: Version-1 keys still read, with a deprecation warning: old key -> new name. ``True`` is ``on`` as YAML 1.1
+#: (PyYAML's ``safe_load``) reads it.
+_DEPRECATED_KEYS: dict[Any, str] = {"on": "surface", True: "surface"}
+
+
+def _renamed_keys(node: Any, ctx: Ctx) -> Any:
+    """``node`` with the version-1 keys (:data:`_DEPRECATED_KEYS`) under their new names, each renamed key warned
+    about (a :class:`DeprecationWarning` naming the file and the field); both names at once is an error."""
+    if not isinstance(node, Mapping) or not any(k in _DEPRECATED_KEYS for k in node):
+        return node
+    out: dict[Any, Any] = {}
+    for k, v in node.items():
+        new = _DEPRECATED_KEYS.get(k) if isinstance(k, (str, bool)) else None
+        if new is None:
+            out[k] = v
+            continue
+        c = ctx.child(new)
+        if new in node or new in out:
+            raise c.error(f"both '{new}' and its old name '{'on' if k is True else k}' given", value=v,
+                          allowed=f"'{new}' only")
+        where = f"{ctx.file or '<spec>'}: {'.'.join(str(x) for x in (*ctx.path, 'on'))}"
+        warnings.warn(f"{where}: the key 'on'{' (read by YAML 1.1 as true)' if k is True else ''} is deprecated, "
+                      f"write '{new}' (it means the same)", DeprecationWarning, stacklevel=2)
+        out[new] = v
+    return out
+
+
 def _parse_keys(m: Mapping[str, Any], ctx: Ctx, checks: Mapping[str, Check], default: Check | None = None,
                 skip: tuple[str, ...] = ()) -> dict[str, Any]:
     """``{key: check(ctx.child(key), value)}`` for the keys of ``m`` (``checks[key]``, else ``default``), in
@@ -338,7 +385,7 @@ _MU: Check = _number(lo=0.0, hi=10.0, lo_open=True)
 _DEPTHS: Check = lambda c, v: _num_list(c, v, lo=-0.1, hi=0.2, lo_open=False, what="depths in metres")  # noqa: E731
 
 _SAMPLER_CHECKS: dict[str, Check] = {
-    "on": _one_of(SOURCES), "keep": _one_of(KEEP), "mu": _MU, "depth": _range, "depths": _DEPTHS,
+    "surface": _one_of(SOURCES), "keep": _one_of(KEEP), "mu": _MU, "depth": _range, "depths": _DEPTHS,
     **dict.fromkeys(("points", "yaws", "pairs", "rolls", "views", "angles"), _POS_INT),
 }
 
@@ -347,7 +394,7 @@ def parse_sampler(node: Any, ctx: Ctx) -> SamplerSpec:
     """``type`` is a name of :data:`labelers.samplers.SAMPLERS`; the other keys are the ones that type registers."""
     if isinstance(node, str):
         node = {"type": node}
-    m = ctx.mapping(node)
+    m = _renamed_keys(ctx.mapping(node), ctx)
     typ = ctx.child("type").choice(m.get("type", "surface_normal"), SAMPLERS.names())
     kind = SAMPLERS.get(typ)
     ctx.mapping(m, {"type", *kind.keys})
@@ -410,8 +457,8 @@ def parse_cup(node: Any, ctx: Ctx) -> SuctionCupSpec:
 
 
 def parse_suction(node: Mapping[str, Any], ctx: Ctx) -> SuctionLabelsSpec:
-    return _parse_fields(SuctionLabelsSpec, node, ctx,
-                         {"points": _POS_INT, "on": _one_of(SUCTION_SOURCES), "cup": lambda c, v: parse_cup(v, c)})
+    return _parse_fields(SuctionLabelsSpec, _renamed_keys(node, ctx), ctx,
+                         {"points": _POS_INT, "surface": _one_of(SUCTION_SOURCES), "cup": lambda c, v: parse_cup(v, c)})
 
 
 def parse_graspness(node: Mapping[str, Any], ctx: Ctx) -> GraspnessSpec:

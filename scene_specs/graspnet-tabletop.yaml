@@ -64,9 +64,9 @@ cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 
 gripper: graspnet                # GraspNet's thin evaluator gripper (labels judged as GraspNet judges them)
 labels:
   grasps:
-    sampler: {type: grid, on: cloud}                       # GraspNet-style views × angles × depths on visible points
+    sampler: {type: grid, surface: cloud}                       # GraspNet-style views × angles × depths on visible points
     collision: true
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2], rule: graspnet}   # GraspNet's own rule (fingertip line, dex-net SDF); success at each object's friction
     physics: false                                         # analytic labels only, as GraspNet-1Billion
-  suction: {points: 1024, on: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
+  suction: {points: 1024, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

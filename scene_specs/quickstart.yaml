@@ -53,5 +53,5 @@ labels:
     collision: true
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
     physics: {lift: 0.1, shake: false}
-  suction: {points: 512, on: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
+  suction: {points: 512, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

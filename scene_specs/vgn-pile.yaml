@@ -58,7 +58,7 @@ cloud: {view_voxel: 0.005, fused_voxel: 0.003, normal_radius: 0.01, max_points: 
 gripper: {preset: franka, torsional_friction: 0.1}
 labels:
   grasps:
-    sampler: {type: surface_normal, on: cloud, points: 120, yaws: 6}  # VGN: 120 points of the fused cloud × 6 yaws
+    sampler: {type: surface_normal, surface: cloud, points: 120, yaws: 6}  # VGN: 120 points of the fused cloud × 6 yaws
     collision: true
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
     # VGN's trial rules (simulation.py execute_grasp / check_success): an approach fails within 2.5 mm of anything
@@ -66,5 +66,5 @@ labels:
     # 60 deg of straight down (else world-up), and a grasp holds if the hand still touches an object with the
     # fingers open > 10 % (docs/LABELERS.md, "Trial rules")
     physics: {lift: 0.1, shake: false, approach_clearance: 0.0025, retreat: vgn, success_rule: contact, min_width: 0.1}
-  suction: {points: 1024, on: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
+  suction: {points: 1024, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

@@ -215,6 +215,8 @@ class SceneSpec:
         in ``also_exclude``), with every file-system path replaced by the content of what it points at
         (:func:`portable_paths`), so the same spec hashes the same on any machine or checkout."""
         d = self.to_dict()
+        if self.labels is not None:  # the labels in the version-1 canonical form (keys renamed since keep their old name)
+            d["labels"] = self.labels.hash_dict()
         for path in (*self.HASH_EXCLUDE, *(tuple(k.split(".")) for k in also_exclude)):
             node = d
             for k in path[:-1]:

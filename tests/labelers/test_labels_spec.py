@@ -40,8 +40,8 @@ def test_disabled_parts_and_other_samplers():
     assert spec.grasps.sampler.views == 12 and spec.grasps.physics is None and spec.grasps.collision.approach == 0.03
     assert spec.suction is None and spec.graspness is None
     assert parse_labels(spec.to_dict(), Ctx()) == spec
-    a = parse_labels({"grasps": {"sampler": {"type": "antipodal", "pairs": 50, "mu": 0.3, "on": "cloud"}}}, Ctx())
-    assert a.grasps.sampler.pairs == 50 and a.grasps.sampler.on == "cloud"
+    a = parse_labels({"grasps": {"sampler": {"type": "antipodal", "pairs": 50, "mu": 0.3, "surface": "cloud"}}}, Ctx())
+    assert a.grasps.sampler.pairs == 50 and a.grasps.sampler.surface == "cloud"
     assert parse_labels(a.to_dict(), Ctx()) == a
 
 

@@ -73,7 +73,7 @@ def test_antipodal_and_grid_samplers_and_cloud_source(clutter_record, franka):
     g = run_labels(_spec(sampler={"type": "grid", "points": 4, "views": 12, "angles": 4, "depths": [0.01, 0.03]}),
                    franka, clutter_record, np.random.default_rng(0)).grasps
     assert len(g) == 4 * 12 * 4 * 2 and np.all(g.sampler == Sampler.GRID)
-    c = run_labels(_spec(sampler={"type": "surface_normal", "points": 30, "yaws": 3, "on": "cloud"}), franka,
+    c = run_labels(_spec(sampler={"type": "surface_normal", "points": 30, "yaws": 3, "surface": "cloud"}), franka,
                    clutter_record, np.random.default_rng(0)).grasps
     assert len(c) == 90
 
@@ -120,7 +120,7 @@ def test_empty_scene_and_default_gripper():
     from graspfactory.factory.testing.labelers import make_state
 
     rec = make_record(make_state([]), cloud_points=100)
-    spec = parse_labels({"grasps": {"physics": {"lift": 0.1}}, "suction": {"on": "cloud"}, "graspness": True}, Ctx())
+    spec = parse_labels({"grasps": {"physics": {"lift": 0.1}}, "suction": {"surface": "cloud"}, "graspness": True}, Ctx())
     ls = run_labels(spec, None, rec, np.random.default_rng(0))  # gripper None = franka
     assert len(ls.grasps) == 0 and len(ls.point_labels) == len(rec.cloud)
     assert len(ls.suction) == 0  # SuctionNet labels object points only, and this cloud has table points only
