@@ -67,11 +67,11 @@ ORACLE_PRESETS = {"lite": OracleConfig(),
 
 def oracle_labels_spec(c: OracleConfig) -> LabelsSpec:
     """The labels section the oracle runs (grasps + suction on the true meshes)."""
-    sampler = SamplerSpec(type=c.sampler, on="mesh", points=c.points, pairs=c.pairs, yaws=c.yaws)
+    sampler = SamplerSpec(type=c.sampler, surface="mesh", points=c.points, pairs=c.pairs, yaws=c.yaws)
     physics = PhysicsSpec(lift=c.lift, max_trials=c.max_trials) if c.physics else None
     grasps = GraspLabelsSpec(sampler=sampler, collision=CollisionSpec(),
                              force_closure=ForceClosureSpec(mu=ORACLE_MU, success_mu=c.success_mu), physics=physics)
-    suction = SuctionLabelsSpec(points=c.suction_points, on="mesh") if c.suction_points > 0 else None
+    suction = SuctionLabelsSpec(points=c.suction_points, surface="mesh") if c.suction_points > 0 else None
     return LabelsSpec(grasps=grasps, suction=suction, graspness=None)
 
 

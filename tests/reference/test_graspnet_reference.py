@@ -146,7 +146,7 @@ def _labelled(rule: str):
     from graspfactory.labelers import run_labels
     from graspfactory.labelers.spec import CollisionSpec, ForceClosureSpec, GraspLabelsSpec, LabelsSpec, SamplerSpec
 
-    spec = LabelsSpec(grasps=GraspLabelsSpec(sampler=SamplerSpec(type="antipodal", on="mesh", points=48, pairs=150),
+    spec = LabelsSpec(grasps=GraspLabelsSpec(sampler=SamplerSpec(type="antipodal", surface="mesh", points=48, pairs=150),
                                              collision=CollisionSpec(), force_closure=ForceClosureSpec(rule=rule),
                                              physics=None), suction=None, graspness=None)
     out = []
