@@ -24,14 +24,19 @@ border, on the tip row only): an analysis of where the analytic and physics labe
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.scene import RayHits, SceneGeometry
 
+if TYPE_CHECKING:  # python-fcl itself is imported on first use (fcl_module)
+    import fcl
 
-def fcl_module():  # noqa: ANN201  (the fcl module)
+
+def fcl_module() -> ModuleType:
     """python-fcl, imported on first use (a clear error where it is missing)."""
     try:
         import fcl
@@ -76,7 +81,7 @@ def swept_parts(gripper: GripperSpec, width: float, approach: float) -> SweptPar
     return SweptParts(tuple(vs), np.array(hs), np.array(cs))
 
 
-def convex_object(v: np.ndarray):  # noqa: ANN201  (an fcl.CollisionObject)
+def convex_object(v: np.ndarray) -> fcl.CollisionObject:
     """An FCL convex of the hull of ``v`` (V, 3), outward faces (trimesh's hull)."""
     import trimesh
 
@@ -121,7 +126,7 @@ class SceneCollider:
             self._box_cache[key] = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform())
         return self._box_cache[key]
 
-    def _convex(self, v: np.ndarray):  # noqa: ANN202
+    def _convex(self, v: np.ndarray) -> fcl.CollisionObject:
         key = (v.shape, hash(np.round(v, 9).tobytes()))
         if key not in self._box_cache:
             self._box_cache[key] = convex_object(v)

@@ -5,9 +5,15 @@ is driven is in :mod:`labelers.physics` (which runs the trials on this model).
 
 from __future__ import annotations
 
+from types import ModuleType
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from graspfactory.labelers.gripper import GripperSpec, collision_parts
+
+if TYPE_CHECKING:  # MuJoCo itself is imported on first use (mujoco_module)
+    import mujoco
 
 HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
 PARK = np.array([0.0, 0.0, 2.0])  #: where the hand waits between trials (far above the table), m
@@ -20,7 +26,7 @@ PAD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 PAD_TORSIONAL, PAD_ROLLING = 0.005, 0.0001
 
 
-def mujoco_module():  # noqa: ANN201  (the mujoco module)
+def mujoco_module() -> ModuleType:
     """MuJoCo, imported on first use (a clear error where it is missing)."""
     try:
         import mujoco
@@ -29,7 +35,7 @@ def mujoco_module():  # noqa: ANN201  (the mujoco module)
     return mujoco
 
 
-def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> None:
+def _box_inertial(body: mujoco.MjsBody, mass: float, half: np.ndarray, centre: np.ndarray) -> None:
     """Explicit mass and inertia of a solid box (the scene spec does not infer inertia from geoms)."""
     a, b, c = 2 * np.asarray(half, float)
     body.explicitinertial = True
@@ -38,7 +44,8 @@ def _box_inertial(body, mass: float, half: np.ndarray, centre: np.ndarray) -> No
     body.inertia = [mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12]
 
 
-def _part_geom(body, spec, name: str, gripper: GripperSpec, verts: np.ndarray, box: tuple, **kw):  # noqa: ANN001, ANN202
+def _part_geom(body: mujoco.MjsBody, spec: mujoco.MjSpec, name: str, gripper: GripperSpec, verts: np.ndarray,
+               box: tuple[np.ndarray, np.ndarray], **kw: object) -> mujoco.MjsGeom:
     """A hand geom: a box for a ``boxes`` gripper, else a mesh (MuJoCo collides its convex hull) of ``verts``
     (V, 3) given in the body frame."""
     mujoco = mujoco_module()
@@ -49,7 +56,7 @@ def _part_geom(body, spec, name: str, gripper: GripperSpec, verts: np.ndarray, b
     return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh", **kw)
 
 
-def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
+def add_hand(spec: mujoco.MjSpec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
     """Add the floating hand (see module docstring) to a ``mujoco.MjSpec``: its convex collision parts
     (:func:`labelers.gripper.collision_parts`, boxes or Franka's meshes) at the open width."""
     mujoco = mujoco_module()
@@ -91,11 +98,11 @@ def add_hand(spec, gripper: GripperSpec, *, kp: float = 2000.0) -> None:
     add_pad_pairs(spec)
 
 
-def _collides_with_hand(g) -> bool:
+def _collides_with_hand(g: mujoco.MjsGeom) -> bool:
     return bool((HAND_CONTYPE & int(g.conaffinity)) or (int(g.contype) & HAND_CONAFFINITY))
 
 
-def add_pad_pairs(spec) -> int:
+def add_pad_pairs(spec: mujoco.MjSpec) -> int:
     """Add one explicit contact ``pair`` between each finger pad and each table/object geom the hand collides with.
 
     A pair replaces MuJoCo's dynamic contact for those two geoms (same geometry, no duplicate) and carries its own

@@ -48,6 +48,7 @@ force limit (the same clipped force, :meth:`GraspSimulator._saturated`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -57,14 +58,17 @@ from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.hand_model import PARK, add_hand, mujoco_module
 from graspfactory.labelers.spec import PhysicsSpec
 
+if TYPE_CHECKING:  # MuJoCo itself is imported on first use (hand_model.mujoco_module)
+    import mujoco
+
 #: Mass and inertia factor of a frozen object (:meth:`GraspSimulator._isolate`): heavy enough to stay put, light
 #: enough for the noslip solver (10⁴ made pile trials diverge with noslip on; 10³ gives the outcomes of isolate 0).
 FROZEN_MASS_SCALE = 1e3
-#: mjModel fields that mj_setConst derives from body masses and inertias (see :func:`_scale_derived`).
+#: mjModel fields that mj_setConst derives from body masses and inertias (see :func:`scale_derived`).
 FROZEN_DERIVED = ("dof_M0", "dof_invweight0", "body_invweight0", "body_subtreemass")
 
 
-def _scale_derived(m, body: int, dof: int, scale: float) -> None:
+def scale_derived(m: mujoco.MjModel, body: int, dof: int, scale: float) -> None:
     """Update the constants MuJoCo derived at compile time (``mj_setConst``) from the mass and inertia of a free
     ``body`` (a child of the world, free joint at ``dof``) after both were multiplied by ``scale`` at run time:
     the dofs' diagonal inertia ``dof_M0`` and the inverse weights scale with it, the subtree masses of the body and
@@ -220,7 +224,7 @@ class GraspSimulator:
         self.ct0, self.ca0 = m.geom_contype.copy(), m.geom_conaffinity.copy()
         self.mass0, self.inertia0, self.gravcomp0 = m.body_mass.copy(), m.body_inertia.copy(), m.body_gravcomp.copy()
         # MuJoCo's constants derived from the masses at compile time (mj_setConst): they must follow a frozen object's
-        # scaled mass, else its dynamics are wrong (see _scale_derived)
+        # scaled mass, else its dynamics are wrong (see scale_derived)
         self.derived0 = {f: getattr(m, f).copy() for f in FROZEN_DERIVED}
         self._lift_z = 1.0  # world-z share of the retreat of the current trial (the rise the hold test asks for)
         self._hand_points = np.concatenate([v for _, v in collision_parts(gripper)])  # open hand, grasp frame
@@ -274,7 +278,7 @@ class GraspSimulator:
         Reach = the axis-aligned box around the hand's boxes at the pre-grasp pose, the grasp pose and the
         lifted (and shaken) pose, grown by ``isolate``. A frozen object keeps colliding with the hand and the
         live objects, stops colliding with the table and other frozen objects, floats (gravity compensated)
-        and is :data:`FROZEN_MASS_SCALE` times heavier (with the mass-derived constants, :func:`_scale_derived`), so
+        and is :data:`FROZEN_MASS_SCALE` times heavier (with the mass-derived constants, :func:`scale_derived`), so
         it stays put as an obstacle at a fraction of the cost.
         """
         m, p = self.model, self.spec
@@ -304,7 +308,7 @@ class GraspSimulator:
             m.body_mass[b] = self.mass0[b] * FROZEN_MASS_SCALE
             m.body_inertia[b] = self.inertia0[b] * FROZEN_MASS_SCALE
             m.body_gravcomp[b] = 1.0
-            _scale_derived(m, b, int(self.sm.qvel_adr[k]), FROZEN_MASS_SCALE)
+            scale_derived(m, b, int(self.sm.qvel_adr[k]), FROZEN_MASS_SCALE)
         for k in np.flatnonzero(live):
             m.geom_conaffinity[self.obj_geoms[k]] = self.ca0[self.obj_geoms[k]] | 2 | 8
         return live

@@ -13,13 +13,34 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from graspfactory.factory.core.frames import frame_from_axes
 from graspfactory.factory.core.payloads import Sampler
 from graspfactory.factory.core.registry import Registry
+
+if TYPE_CHECKING:
+    from graspfactory.labelers.gripper import GripperSpec
+
+
+class SamplerSettings(Protocol):
+    """What a sampler registration reads of the spec (``labelers.spec.SamplerSpec``, which imports this module for
+    the registry, so it is named here by its fields)."""
+
+    type: str
+    surface: str
+    points: int
+    yaws: int
+    depth: tuple[float, float]
+    keep: str
+    pairs: int
+    mu: float
+    rolls: int
+    views: int
+    angles: int
+    depths: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -63,8 +84,8 @@ class SamplerType:
 
     fn: Callable[..., Candidates]
     keys: tuple[str, ...]
-    pool: Callable[[Any], int]
-    arguments: Callable[[Any, Any, int, Callable | None], dict[str, Any]]
+    pool: Callable[[SamplerSettings], int]
+    arguments: Callable[[SamplerSettings, GripperSpec, int, Callable | None], dict[str, Any]]
     defaults: Mapping[str, Any] = field(default_factory=dict)
 
     def __call__(self, *args: Any, **kwargs: Any) -> Candidates:
@@ -75,8 +96,8 @@ class SamplerType:
 SAMPLERS: Registry[SamplerType] = Registry("grasp sampler")
 
 
-def sampler(name: str, *, keys: tuple[str, ...], pool: Callable[[Any], int],
-            arguments: Callable[[Any, Any, int, Callable | None], dict[str, Any]],
+def sampler(name: str, *, keys: tuple[str, ...], pool: Callable[[SamplerSettings], int],
+            arguments: Callable[[SamplerSettings, GripperSpec, int, Callable | None], dict[str, Any]],
             defaults: Mapping[str, Any] | None = None) -> Callable[[Callable[..., Candidates]], Callable[..., Candidates]]:
     """Decorator: register ``fn`` in :data:`SAMPLERS` under ``name`` (see :class:`SamplerType`); returns ``fn``."""
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from types import ModuleType
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from graspfactory.factory.core.payloads import SceneState
 TABLE_THICKNESS = 0.05
 
 
-def embree_module():  # noqa: ANN201  (embreex rtcore_scene module, TriangleMesh class)
+def embree_module() -> tuple[ModuleType, type]:
     """(embreex.rtcore_scene, TriangleMesh), imported on first use (a clear error where embreex is missing)."""
     try:
         from embreex import rtcore_scene

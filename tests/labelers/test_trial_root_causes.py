@@ -19,7 +19,7 @@ from graspfactory.factory.core.payloads import GraspOutcome
 from graspfactory.factory.testing.assets import asset_from_mesh, box_asset
 from graspfactory.factory.testing.labelers import TOP_DOWN, make_state, resting
 from graspfactory.labelers.collision import finger_contacts
-from graspfactory.labelers.physics import FROZEN_DERIVED, FROZEN_MASS_SCALE, GraspSimulator, _scale_derived
+from graspfactory.labelers.physics import FROZEN_DERIVED, FROZEN_MASS_SCALE, GraspSimulator, scale_derived
 from graspfactory.labelers.quality import min_friction
 from graspfactory.labelers.scene import SceneGeometry
 from graspfactory.labelers.spec import PhysicsSpec
@@ -82,7 +82,7 @@ def test_a_frozen_body_spins_as_the_same_body_unscaled_only_with_its_derived_con
         m.body_mass[1] *= scale
         m.body_inertia[1] *= scale
         if fix:
-            _scale_derived(m, 1, 0, scale)
+            scale_derived(m, 1, 0, scale)
         d.qvel[3:6] = [1.0, 2.0, 3.0]  # rad/s, not about a principal axis: ω precesses (Euler's equations)
         for _ in range(100):
             mujoco.mj_step(m, d)
