@@ -21,7 +21,7 @@ its time per point, the share of cells in scene collision and the positives alon
 one process; the load average is printed.
 
 Unless ``--no-reference``, every object's points (and the scene masks) are labelled a second time in the same process
-by the reference path (``reference=True``: ``labelers.dense.hand_hits_reference``, the first batched collision test),
+by the reference path (``reference=True``: ``labelers.oracles.hand_hits_reference``, the first batched collision test),
 interleaved with the fast path (the order alternates between objects), and the labels are checked to be identical;
 it prints both times per point (wall and process CPU), their ratio, the median ratio over objects, the load average
 before and after, and the CPU. Seconds per point are the labelling's per-point work, measured on the labelled
@@ -73,6 +73,7 @@ def scene_masks(rec: Any, labels: dict[str, Any], gripper: Any, reference: bool 
     import dataclasses
 
     from graspfactory.labelers.dense import scene_collision_masks
+    from graspfactory.labelers.oracles import scene_collision_masks_reference
 
     labs = [labels[a.mesh_hash] for a in rec.scene.assets]
     empty = [dataclasses.replace(lab, points=lab.points[:0], width=lab.width[:0], collision=lab.collision[:0],
@@ -81,7 +82,7 @@ def scene_masks(rec: Any, labels: dict[str, Any], gripper: Any, reference: bool 
     scene_collision_masks(empty, rec.scene, gripper)  # the per-scene setup alone (the other objects' obstacles)
     setup, setup_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0, c0 = time.perf_counter(), time.process_time()
-    masks = scene_collision_masks(labs, rec.scene, gripper, reference=reference)
+    masks = (scene_collision_masks_reference if reference else scene_collision_masks)(labs, rec.scene, gripper)
     dt, cpu = time.perf_counter() - t0 - setup, time.process_time() - c0 - setup_cpu
     cells = sum(m.size for m in masks)
     own = sum(int(lab.collision.sum()) for lab in labs)
@@ -101,6 +102,7 @@ def run(scenes: int, max_points: int, objects: int, only: str = "", masks: bool 
     from graspfactory.benchmarks.perf.label_studies import shipped_records
     from graspfactory.labelers.dense import DenseConfig, dense_object_labels, object_points
     from graspfactory.labelers.gripper import preset
+    from graspfactory.labelers.oracles import dense_object_labels_reference
 
     spec, recs = shipped_records(scenes, "graspnet-tabletop")
     gripper = preset("graspnet")
@@ -125,7 +127,7 @@ def run(scenes: int, max_points: int, objects: int, only: str = "", masks: bool 
         timed: dict[bool, tuple[float, float, Any]] = {}
         for ref in runs:
             t0, c0 = time.perf_counter(), time.process_time()
-            lab_r = dense_object_labels(a, gripper, cfg, points=sub, reference=ref)
+            lab_r = (dense_object_labels_reference if ref else dense_object_labels)(a, gripper, cfg, points=sub)
             timed[ref] = (time.perf_counter() - t0, time.process_time() - c0, lab_r)
         def per_point(total: float, setup: float = setup, n: int = len(sub), n_all: int = len(pts)) -> float:
             return max(total - setup, 0.0) / n + setup / n_all  # the setup spread over all points, as in production

@@ -9,7 +9,7 @@
 * graspnet_ap: views judged per second excluding model time (NMS, object assignment, FCL collision, ray-cast
   contacts, force closure of the top 50), on scenes built from the spec with ``antipodal`` predictions (goal >= 20
   views/s/core); the reference path is the straightforward per-grasp FCL loop
-  (``labelers.collision.check_collision_loop``) for the collision step, timed on the same grasps.
+  (``labelers.oracles.check_collision_loop``) for the collision step, timed on the same grasps.
 
 Prints the CPU model and the load average so figures from different runs can be compared.
 """
@@ -101,8 +101,8 @@ def graspnet(spec, library, scenes: int) -> None:
     from graspfactory.benchmarks.evaluators.pad_contact_ap import score_view
     from graspfactory.factory.core.frames import quat_to_matrix
     from graspfactory.factory.pipeline.stages import run_scene
-    from graspfactory.labelers.collision import check_collision_loop
     from graspfactory.labelers.gripper import preset
+    from graspfactory.labelers.oracles import check_collision_loop
     from graspfactory.models.base import Observation
     from graspfactory.models.registry import build_model
 

@@ -218,9 +218,9 @@ def _trial_again(t: RecipeTally, G: GraspTable, r: SceneRecord, g: GripperSpec, 
     previous trial on the same inputs (timed), and the hold test with every centre moved :data:`SHIFT`."""
     from graspfactory.factory.core.payloads import GraspOutcome as O
     from graspfactory.labelers.collision import PAD_CONTACT_CLASSES, pad_contact_classes
+    from graspfactory.labelers.oracles import PreviousTrialSimulator
     from graspfactory.labelers.physics import CLOSED_OUTCOMES, GraspSimulator
     from graspfactory.labelers.scene import SceneGeometry
-    from graspfactory.labelers.spec import PhysicsSpec
 
     idx = np.flatnonzero(ran)
     if not len(idx):
@@ -233,9 +233,9 @@ def _trial_again(t: RecipeTally, G: GraspTable, r: SceneRecord, g: GripperSpec, 
     rows.pair_mu += pair_mu[idx].tolist()
     rows.held += ph[idx].tolist()
     rows.scene += [r.index] * len(idx)
-    for key, ps, prev in (("new", labels.grasps.physics, False), ("old", PhysicsSpec.previous(), True)):
-        sim = GraspSimulator(r.scene, g, ps)
-        tt, res = timeit(sim.run, G.position[idx], R, G.object_index[idx], prev)
+    for key in ("new", "old"):
+        sim = GraspSimulator(r.scene, g, labels.grasps.physics) if key == "new" else PreviousTrialSimulator(r.scene, g)
+        tt, res = timeit(sim.run, G.position[idx], R, G.object_index[idx])
         path: TrialRun = getattr(t, key)
         path.s += tt
         path.n += len(idx)
@@ -434,13 +434,9 @@ def suction_recipe(spec: SceneSpec, records: list[SceneRecord], points: int = 20
     drawn as the spec draws them (``on``) and on the whole mesh; the per-point loop on ``loop_points``; the
     largest difference between the two paths (0 expected); and the shipped labeler per scene (``points`` of the
     spec: drawing + scoring)."""
+    from graspfactory.labelers.oracles import suction_scores_loop, suction_scores_reference
     from graspfactory.labelers.scene import SceneGeometry
-    from graspfactory.labelers.suction import (
-        suction_scores,
-        suction_scores_loop,
-        suction_scores_reference,
-        visible_surface_points,
-    )
+    from graspfactory.labelers.suction import suction_scores, visible_surface_points
 
     sspec = spec.labels.suction
     cup = sspec.cup
@@ -459,10 +455,10 @@ def suction_recipe(spec: SceneSpec, records: list[SceneRecord], points: int = 20
         geom = SceneGeometry(r.scene)  # fresh per scene: the per-object ray scenes are built inside the timing
         rng = np.random.default_rng(r.index)
         t0 = clock()
-        pl, nl, ol = draw(geom, r, sspec.points, rng, sspec.on)
+        pl, nl, ol = draw(geom, r, sspec.points, rng, sspec.surface)
         suction_scores(geom, pl, nl, ol, cup)
         label_s.append(clock() - t0)
-        for on in dict.fromkeys((sspec.on, "mesh")):
+        for on in dict.fromkeys((sspec.surface, "mesh")):
             p, n, o = draw(geom, r, points, rng, on)
             for key, fn in (("fast", suction_scores), ("ref", suction_scores_reference)):
                 t, out = timeit(fn, geom, p, n, o, cup)
@@ -481,11 +477,11 @@ def suction_recipe(spec: SceneSpec, records: list[SceneRecord], points: int = 20
             tl, _ = timeit(suction_scores_loop, geom, p[:m], n[:m], o[:m], cup)
             acc["loop_s"], acc["loop_n"] = tl, m
     res: dict[str, Any] = {"spec": spec.name, "scenes": len(records), "decomposition": spec.objects.decomposition.method,
-                           "on": sspec.on, "points_per_scene": points, "spec_points": sspec.points,
+                           "on": sspec.surface, "points_per_scene": points, "spec_points": sspec.points,
                            "rim_points": cup.rim_points, "max_abs_difference": diff,
                            "loop_points_per_s": acc["loop_n"] / acc["loop_s"] if acc.get("loop_s") else float("nan"),
                            "labeler_s_per_scene": float(np.mean(label_s)) if label_s else float("nan")}
-    for on in dict.fromkeys((sspec.on, "mesh")):
+    for on in dict.fromkeys((sspec.surface, "mesh")):
         n_ = acc[f"{on}_fast_n"]
         res[on] = {"points_per_s": n_ / acc[f"{on}_fast_s"], "reference_points_per_s": n_ / acc[f"{on}_ref_s"],
                    "score>0.5": acc[f"{on}_score>0.5"] / n_, "seal>0": acc[f"{on}_seal>0"] / n_,

@@ -129,7 +129,7 @@ def sample_loop(points, normals, rng, n_points, yaws, depth, tip_offset):
 
 def contacts_fc_loop(geom, gripper, pos, R, mus):
     from graspfactory.labelers.collision import finger_contacts
-    from graspfactory.labelers.quality import min_mu_loop
+    from graspfactory.labelers.oracles import min_mu_loop
 
     res = []
     for i in range(len(pos)):
@@ -264,12 +264,13 @@ def _time_stages(tally: StageTally, pos_frac: dict[str, list[float]], labels: La
     from graspfactory.labelers import run_labels
     from graspfactory.labelers.collision import SceneCollider, check_collision, finger_contacts
     from graspfactory.labelers.gripper import SuctionCupSpec
+    from graspfactory.labelers.oracles import suction_scores_reference
     from graspfactory.labelers.physics import GraspSimulator
     from graspfactory.labelers.quality import min_friction, min_mu_over_list
     from graspfactory.labelers.samplers import sample_surface_normal
     from graspfactory.labelers.scene import SceneGeometry
     from graspfactory.labelers.spec import parse_labels
-    from graspfactory.labelers.suction import suction_scores, suction_scores_reference
+    from graspfactory.labelers.suction import suction_scores
 
     rng = np.random.default_rng(si)
     geom = SceneGeometry(st)
@@ -310,10 +311,9 @@ def _time_loops(tally: StageTally, labels: LabelsSpec, g: GripperSpec, st: Scene
                 physics_loop_trials: int) -> None:
     """The straightforward per-grasp loops on the same inputs as :func:`_time_stages`, and the naive full scene
     (a physics trial for every candidate, no FCL short-cut, plus the analytic loops extrapolated)."""
-    from graspfactory.labelers.collision import check_collision_loop
     from graspfactory.labelers.gripper import SuctionCupSpec
+    from graspfactory.labelers.oracles import check_collision_loop, suction_scores_loop
     from graspfactory.labelers.physics import GraspSimulator
-    from graspfactory.labelers.suction import suction_scores_loop
 
     c = x.c
     tsl, cl = timeit(sample_loop, x.p, x.n, np.random.default_rng(0), 120, 6, (-0.005, 0.055), g.tip_offset)

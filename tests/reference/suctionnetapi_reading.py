@@ -105,8 +105,8 @@ def collides(point, direction, model, scene):
 
 def eval_view(arr, models, dense, poses, T_cam_table):
     arr = greedy_nms(arr)
-    trans = [transform_points(m, p) for m, p in zip(models, poses)]
-    dense_t = [transform_points(d, p) for d, p in zip(dense, poses)]
+    trans = [transform_points(m, p) for m, p in zip(models, poses, strict=True)]
+    dense_t = [transform_points(d, p) for d, p in zip(dense, poses, strict=True)]
     seg = np.concatenate([np.full(len(m), i) for i, m in enumerate(trans)])
     cloud = np.concatenate(trans)
     owner = seg[np.argmin(np.linalg.norm(arr[:, None, 4:7] - cloud[None], axis=-1), axis=1)] if len(arr) else []
