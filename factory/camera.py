@@ -30,11 +30,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from graspfactory.factory.core import fields as F
+from graspfactory.factory.core.arrays import F64
 from graspfactory.factory.core.distributions import Distribution, Uniform
 from graspfactory.factory.core.errors import Ctx
 from graspfactory.factory.core.frames import invert_transform
 from graspfactory.factory.core.registry import Registry
-from graspfactory.factory.core.typing import F64
 
 __all__ = [
     "intrinsics_matrix",

@@ -7,6 +7,6 @@ Formats: ACRONYM (:mod:`.acronym`), GraspNet-1Billion / SuctionNet (:mod:`.grasp
 ``docs/CONVERTERS.md`` documents layouts, frames, score conventions and dataset licences.
 """
 
-from graspfactory.factory.converters._common import ConversionError
+from graspfactory.factory.converters.checked_io import ConversionError
 
 __all__ = ["ConversionError"]

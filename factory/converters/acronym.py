@@ -25,17 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import (
-    AssetNames,
-    ConversionError,
-    check_array,
-    grasp_table,
-    load_mesh,
-    make_asset,
-    make_record,
-    write_obj,
-)
+from graspfactory.factory.converters import dataset_frames
+from graspfactory.factory.converters.checked_io import ConversionError, check_array
+from graspfactory.factory.converters.meshes import AssetNames, load_mesh, make_asset, write_obj
+from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, translate
 from graspfactory.factory.core.payloads import GraspOutcome, GraspTable, ObjectAsset, SceneRecord, SceneState
 
@@ -152,7 +145,7 @@ def write_acronym_h5(path: Path, obj: AcronymObject) -> None:
         fh.create_dataset(H5_TRANSFORMS, data=np.asarray(obj.T_mesh_hand, np.float64).reshape(n, 4, 4))
         fh.create_dataset(H5_SUCCESS, data=np.asarray(obj.success, np.int64))
         fh["gripper/type"] = np.bytes_(b"panda")
-        fh["gripper/configuration"] = np.array([frames.PANDA_MAX_WIDTH / 2])
+        fh["gripper/configuration"] = np.array([dataset_frames.PANDA_MAX_WIDTH / 2])
         fh["object/file"] = np.bytes_(obj.mesh_file.encode("utf-8"))
         fh["object/scale"] = np.float64(obj.scale)
         for key in ("mass", "density", "volume", "friction"):
@@ -178,7 +171,7 @@ def resolve_mesh(mesh_file: str, meshes_dir: Path) -> Path | None:
     return next((c for c in cands if c.is_file()), None)
 
 
-def pad_contacts(asset: ObjectAsset, T_obj_grasp: np.ndarray, max_width: float = frames.PANDA_MAX_WIDTH
+def pad_contacts(asset: ObjectAsset, T_obj_grasp: np.ndarray, max_width: float = dataset_frames.PANDA_MAX_WIDTH
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Contacts by casting one ray from each open pad toward the other (Contact-GraspNet's labelling rays).
 
@@ -225,11 +218,11 @@ def object_to_asset_and_grasps(obj: AcronymObject, meshes_dir: Path, *, contacts
     asset, com = make_asset(asset_id, "acronym", v * obj.scale, f, scale=obj.scale, density=obj.density,
                             mass=obj.mass, com=obj.com, inertia=obj.inertia, friction=obj.friction, split=split,
                             file=mesh_path, field="object/file", bad_mesh=bad_mesh)
-    T_obj_grasp = frames.panda_to_ours(translate(-com) @ obj.T_mesh_hand)
+    T_obj_grasp = dataset_frames.panda_to_ours(translate(-com) @ obj.T_mesh_hand)
     if contacts:
         cts, width = pad_contacts(asset, T_obj_grasp)
     else:
-        cts, width = None, np.full(len(T_obj_grasp), frames.PANDA_MAX_WIDTH, np.float32)
+        cts, width = None, np.full(len(T_obj_grasp), dataset_frames.PANDA_MAX_WIDTH, np.float32)
     physics = np.where(obj.success, int(GraspOutcome.SUCCESS), int(GraspOutcome.FAILED)).astype(np.uint8)
     g = grasp_table(T_obj_grasp, width, 0, success=obj.success, physics=physics, contacts=cts)
     return asset, g
@@ -274,7 +267,7 @@ def object_records(assets: Sequence[ObjectAsset], tables: Sequence[GraspTable]) 
     out = []
     for i, (a, g) in enumerate(zip(assets, tables, strict=True)):
         lo, hi = a.vertices.min(0), a.vertices.max(0)
-        pad = frames.PANDA_TIP_Z + 0.02
+        pad = dataset_frames.PANDA_TIP_Z + 0.02
         state = SceneState(assets=(a,), T_world_obj=np.eye(4)[None], workspace_min=lo - pad, workspace_max=hi + pad,
                            table_size=np.zeros(2))
         out.append(make_record(i, state, grasps=g))
@@ -327,7 +320,7 @@ def export_acronym(records: Iterable[SceneRecord], out_dir: Path) -> list[Path]:
         T = np.concatenate([p[0] for p in parts])
         ok = np.concatenate([p[1] for p in parts])
         volume = a.mass / a.density if a.density > 0 else None
-        obj = AcronymObject(path=Path(), T_mesh_hand=frames.ours_to_panda(T), success=ok, mesh_file=mesh_rel, scale=1.0,
+        obj = AcronymObject(path=Path(), T_mesh_hand=dataset_frames.ours_to_panda(T), success=ok, mesh_file=mesh_rel, scale=1.0,
                             mass=a.mass, density=a.density, volume=volume, friction=a.friction, com=np.zeros(3),
                             inertia=a.inertia)
         p = out_dir / "grasps" / f"{cat}_{nm}_1.0.h5"

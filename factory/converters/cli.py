@@ -74,7 +74,7 @@ def _fail(e: BaseException) -> int:
 
 
 def run_convert(args: argparse.Namespace) -> int:
-    from graspfactory.factory.converters._common import ConversionError
+    from graspfactory.factory.converters.checked_io import ConversionError
     from graspfactory.factory.store import StoreError
 
     fmt = _formats().get(args.format)
@@ -88,7 +88,7 @@ def run_convert(args: argparse.Namespace) -> int:
 
 def run_export(args: argparse.Namespace) -> int:
     from graspfactory.factory.converters import convert
-    from graspfactory.factory.converters._common import ConversionError
+    from graspfactory.factory.converters.checked_io import ConversionError
     from graspfactory.factory.store import StoreError
 
     kw = _formats().get(args.format).export_kwargs(args)

@@ -22,19 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import (
-    AssetNames,
-    ConversionError,
-    grasp_table,
-    load_mesh,
-    make_asset,
-    make_record,
-    npz_field,
-    open_npz,
-    write_obj,
-)
+from graspfactory.factory.converters import dataset_frames
 from graspfactory.factory.converters.acronym import resolve_mesh
+from graspfactory.factory.converters.checked_io import ConversionError, npz_field, open_npz
+from graspfactory.factory.converters.meshes import AssetNames, load_mesh, make_asset, write_obj
+from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, translate
 from graspfactory.factory.core.payloads import GraspOutcome, ObjectAsset, SceneRecord, SceneState
 
@@ -99,7 +91,7 @@ def import_contact_graspnet(root: Path, meshes_dir: Path) -> list[SceneRecord]:
             starts = np.concatenate([[0], idcs[:-1]])
             for k in range(M):
                 obj_index[starts[k]:idcs[k]] = k
-        T = frames.panda_to_ours(T_WORLD_CGN[None] @ G)
+        T = dataset_frames.panda_to_ours(T_WORLD_CGN[None] @ G)
         cts = np.asarray(C, np.float64) + T_WORLD_CGN[:3, 3]
         width = np.linalg.norm(cts[:, 0] - cts[:, 1], axis=1) if len(G) else np.zeros(0)
         grasps = grasp_table(T, width, obj_index, success=np.ones(len(G), bool), physics=int(GraspOutcome.SUCCESS),
@@ -150,7 +142,7 @@ def export_contact_graspnet(records: Iterable[SceneRecord], out_dir: Path) -> li
         p = out_dir / "scene_contacts" / f"{r.index:06d}.npz"
         np.savez(
             p,
-            grasp_transforms=frames.ours_to_panda(T_cgn_world[None] @ T).astype(np.float64),
+            grasp_transforms=dataset_frames.ours_to_panda(T_cgn_world[None] @ T).astype(np.float64),
             scene_contact_points=(cts + T_cgn_world[:3, 3]).astype(np.float64),
             obj_paths=np.array(rel, dtype=str).reshape(-1),
             obj_scales=np.ones(len(st.assets), np.float64),

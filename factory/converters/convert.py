@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from graspfactory.factory.converters import acronym, contact_graspnet, graspnet, vgn
-from graspfactory.factory.converters._common import atomic_dir, unique_assets
 from graspfactory.factory.converters._store import converter_spec, write_converted
+from graspfactory.factory.converters.checked_io import atomic_dir
 from graspfactory.factory.converters.formats import (
     FORMATS,
     Format,
@@ -27,6 +27,7 @@ from graspfactory.factory.converters.formats import (
     licence_of,
     range_pair,
 )
+from graspfactory.factory.converters.meshes import unique_assets
 from graspfactory.factory.core.payloads import SceneRecord
 
 log = logging.getLogger(__name__)

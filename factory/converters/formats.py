@@ -128,7 +128,7 @@ def range_pair(text: str) -> tuple[int, int]:
 
 def id_list(text: str) -> list[int]:
     """argparse type ``3``, ``0-9``, ``0-3,7`` → sorted unique ints."""
-    from graspfactory.factory.converters._common import parse_range
+    from graspfactory.factory.converters.checked_io import parse_range
 
     try:
         return parse_range(text) or []

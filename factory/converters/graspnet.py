@@ -19,7 +19,7 @@ Read (``docs/CONVERTERS.md`` has the full table)::
 World frame: the GraspNet table frame (table top z = 0, centred) shifted by half the table size so the
 workspace corner is the origin: ``T_world_table = translate(s/2, s/2, 0)``. Camera a:
 ``T_world_cam = T_world_table · cam0_wrt_table · camera_poses[a]``. Grasps: approach = −view, in-plane turn
-about it, ``T_ours = [R_gn · M_GN | t + depth · x_gn]`` (``frames.graspnet_to_ours``). Scores: our ``min_mu`` = μ;
+about it, ``T_ours = [R_gn · M_GN | t + depth · x_gn]`` (``dataset_frames.graspnet_to_ours``). Scores: our ``min_mu`` = μ;
 graspnetAPI arrays carry ``1.1 − μ``.
 """
 
@@ -34,20 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import (
-    AssetNames,
-    ConversionError,
-    check_array,
-    grasp_table,
-    load_mesh,
-    load_npy,
-    make_asset,
-    make_record,
-    npz_field,
-    open_npz,
-    write_ply,
-)
+from graspfactory.factory.converters import dataset_frames
+from graspfactory.factory.converters.checked_io import ConversionError, check_array, load_npy, npz_field, open_npz
+from graspfactory.factory.converters.meshes import AssetNames, load_mesh, make_asset, write_ply
+from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, matrix_to_quat, quat_to_matrix, translate
 from graspfactory.factory.core.payloads import DepthViews, ObjectAsset, SceneRecord, SceneState, SuctionTable
 
@@ -178,8 +168,8 @@ def decode_grasp_grid(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray)
     """
     p_i, v_i, a_i, d_i = np.unravel_index(flat, (len(points), NUM_VIEWS, NUM_ANGLES, NUM_DEPTHS))
     off = offsets[p_i, v_i, a_i, d_i]
-    views = frames.graspnet_views(NUM_VIEWS)
-    R = frames.graspnet_view_matrix(-views[v_i], off[:, 0])
+    views = dataset_frames.graspnet_views(NUM_VIEWS)
+    R = dataset_frames.graspnet_view_matrix(-views[v_i], off[:, 0])
     return {"R": R, "t": np.asarray(points, np.float64)[p_i], "depth": off[:, 1].astype(np.float64),
             "width": off[:, 2].astype(np.float64), "flat": flat}
 
@@ -259,7 +249,7 @@ def _suction_dense(root: Path, scene: int, ids: np.ndarray, T_world_model: np.nd
                 pts, nrm, seal, w, collision = pts[sel], nrm[sel], seal[sel], w[sel], c[sel].astype(bool)
                 rows.append(src["graspfactory_row"][sel])
             T = T_world_model[k]
-            pw, nw = frames.suctionnet_to_ours(pts @ T[:3, :3].T + T[:3, 3], nrm @ T[:3, :3].T)
+            pw, nw = dataset_frames.suctionnet_to_ours(pts @ T[:3, :3].T + T[:3, 3], nrm @ T[:3, :3].T)
             wv = np.where(np.isfinite(w), w, 1.0)
             parts.append(SuctionTable(point=pw, normal=nw, object_index=np.full(len(pts), k), seal=seal, wrench=w,
                                       flatness=np.full(len(pts), np.nan), collision=collision,
@@ -502,7 +492,7 @@ def import_graspnet(root: Path, *, scenes: Sequence[int] | None = None, camera: 
                 rows = np.flatnonzero(keep_rows)
                 if max_grasps_per_object is not None and len(rows) > max_grasps_per_object:
                     rows = np.sort(rng.choice(rows, size=max_grasps_per_object, replace=False))
-                Tm = frames.graspnet_to_ours(lab["R"][rows], lab["t"][rows], lab["depth"][rows])
+                Tm = dataset_frames.graspnet_to_ours(lab["R"][rows], lab["t"][rows], lab["depth"][rows])
                 Tm[:, :3, 3] -= dense_tip * Tm[:, :3, 2]  # our export: centre = point + (depth − tip_offset)·approach
                 mu = lab["mu"][rows]
                 parts.append(grasp_table(T_world_model[k][None] @ Tm, lab["width"][rows], k,
@@ -542,7 +532,7 @@ def _grasps_from_array(arr: np.ndarray, T_world_cam: np.ndarray, ids: np.ndarray
     width clearance (``width_clearance``) are undone, so export → import is the identity on centred grasps."""
     info = info or {}
     R = arr[:, 4:13].reshape(-1, 3, 3)
-    T = T_world_cam[None] @ frames.graspnet_to_ours(R, arr[:, 13:16], arr[:, 3])
+    T = T_world_cam[None] @ dataset_frames.graspnet_to_ours(R, arr[:, 13:16], arr[:, 3])
     tip = float(info.get("tip_offset", 0.0))
     T[:, :3, 3] -= tip * T[:, :3, 2]
     width = np.maximum(arr[:, 1] - 2.0 * float(info.get("width_clearance", 0.0)), 0.0)
@@ -554,7 +544,7 @@ def _grasps_from_array(arr: np.ndarray, T_world_cam: np.ndarray, ids: np.ndarray
 
 def _suction_from_array(arr: np.ndarray, T_world_cam: np.ndarray, ids: np.ndarray) -> SuctionTable:
     R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    p, n = frames.suctionnet_to_ours(arr[:, 4:7] @ R.T + t, arr[:, 1:4] @ R.T)
+    p, n = dataset_frames.suctionnet_to_ours(arr[:, 4:7] @ R.T + t, arr[:, 1:4] @ R.T)
     pos = {int(o): k for k, o in enumerate(ids)}
     oi = np.array([pos.get(int(o), -1) for o in arr[:, 7]], np.int16) if arr.shape[1] == 8 else np.full(len(arr), -1)
     nan = np.full(len(arr), np.nan)
@@ -566,12 +556,12 @@ def _suction_from_array(arr: np.ndarray, T_world_cam: np.ndarray, ids: np.ndarra
 
 
 def grasps_to_array(T_cam_grasp: np.ndarray, width: np.ndarray, mu: np.ndarray, object_id: np.ndarray,
-                    depth: float = frames.GN_DEFAULT_DEPTH) -> np.ndarray:
+                    depth: float = dataset_frames.GN_DEFAULT_DEPTH) -> np.ndarray:
     """Grasps (camera frame, poses whose origin is where GraspNet's fingertips go minus ``depth`` along the
-    approach: :func:`frames.ours_to_graspnet`) → (N, 17) float64 graspnetAPI array: score = 1.1 − μ, height 0.02,
+    approach: :func:`dataset_frames.ours_to_graspnet`) → (N, 17) float64 graspnetAPI array: score = 1.1 − μ, height 0.02,
     R row-major."""
     n = len(T_cam_grasp)
-    R, t = frames.ours_to_graspnet(T_cam_grasp, depth)
+    R, t = dataset_frames.ours_to_graspnet(T_cam_grasp, depth)
     out = np.zeros((n, 17))
     out[:, 0] = 1.1 - np.asarray(mu, np.float64)
     out[:, 1] = width
@@ -622,7 +612,7 @@ def graspnet_depth(gripper) -> float:  # noqa: ANN001
 
 def export_grasp_frames(g, tip_offset: float, clearance: float = WIDTH_CLEARANCE, *,
                         surfaces: Sequence[np.ndarray] | None = None,
-                        depth: float = frames.GN_DEFAULT_DEPTH, reach: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
+                        depth: float = dataset_frames.GN_DEFAULT_DEPTH, reach: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
     """Our grasps → (poses whose origin is our *fingertip* centre (N, 4, 4), GraspNet widths (N,) m).
 
     Each grasp is first centred on its contacts (the centre moved along the closing axis to the contacts'

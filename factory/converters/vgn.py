@@ -10,7 +10,7 @@ Layout of a raw-data root, as ``vgn.io`` writes and reads it::
 
 Frames: the task frame has its origin at the workspace corner and the table plane at z = finger_depth; our
 world has the table at z = 0, so ``T_world_task = translate(0, 0, -finger_depth)``. Grasps:
-``T_ours = T_vgn · Rz(90°) · Tz(d)`` (``frames.vgn_to_ours``) with ``d = frames.vgn_centre_z(gripper)`` =
+``T_ours = T_vgn · Rz(90°) · Tz(d)`` (``dataset_frames.vgn_to_ours``) with ``d = dataset_frames.vgn_centre_z(gripper)`` =
 ``finger_length − tip_offset`` of the gripper spec (VGN's TCP is the finger root; Franka: 0.0412 m).
 
 Export rows (``rows=``): ``"point"`` (default) writes VGN's shape — one row per sampled point, the middle of
@@ -33,15 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import (
-    ConversionError,
-    check_array,
-    grasp_table,
-    make_record,
-    npz_field,
-    open_npz,
-)
+from graspfactory.factory.converters import dataset_frames
+from graspfactory.factory.converters.checked_io import ConversionError, check_array, npz_field, open_npz
+from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, matrix_to_quat, pose_matrix, translate
 from graspfactory.factory.core.payloads import DepthViews, GraspOutcome, SceneRecord, SceneState
 
@@ -109,7 +103,7 @@ def read_grasps_csv(path: Path) -> dict[str, np.ndarray]:
 def import_vgn(root: Path, *, centre_z: float | None = None, gripper: Any = None) -> list[SceneRecord]:
     """A VGN raw-data root → one record per ``scenes/*.npz`` (sorted by id), grasps from grasps.csv.
 
-    centre_z : VGN TCP → our grasp centre along the approach, m; default ``frames.vgn_centre_z(gripper)``
+    centre_z : VGN TCP → our grasp centre along the approach, m; default ``dataset_frames.vgn_centre_z(gripper)``
         (``gripper``: a GripperSpec, default the Franka preset → 0.0412 m).
 
     Views: depth and ``T_world_cam = T_world_task · T_cam_task⁻¹``; masks are −2 (no return) / −1 (a return of
@@ -117,7 +111,7 @@ def import_vgn(root: Path, *, centre_z: float | None = None, gripper: Any = None
     Grasps: label → ``success``; ``physics`` SUCCESS / FAILED; ``min_mu`` NaN (not evaluated).
     """
     root = Path(root)
-    centre_z = frames.vgn_centre_z(gripper) if centre_z is None else float(centre_z)
+    centre_z = dataset_frames.vgn_centre_z(gripper) if centre_z is None else float(centre_z)
     setup = read_setup(root)
     fd = float(setup["finger_depth"])
     size = float(setup["size"])
@@ -150,7 +144,7 @@ def import_vgn(root: Path, *, centre_z: float | None = None, gripper: Any = None
         a, b = np.searchsorted(sid_sorted, p.stem, "left"), np.searchsorted(sid_sorted, p.stem, "right")
         rows = np.sort(order[a:b])
         T_task_tcp = pose_matrix(g["p"][rows], g["q"][rows])
-        T = frames.vgn_to_ours(T_world_task[None] @ T_task_tcp, centre_z)
+        T = dataset_frames.vgn_to_ours(T_world_task[None] @ T_task_tcp, centre_z)
         lab = g["label"][rows] != 0
         grasps = grasp_table(T, g["width"][rows], -1, success=lab,
                              physics=np.where(lab, int(GraspOutcome.SUCCESS), int(GraspOutcome.FAILED)))
@@ -205,14 +199,14 @@ def vgn_rows(g: Any, rows: str = "point") -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(idx, np.int64), np.asarray(lab, np.int64)
 
 
-def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: float = frames.VGN_FINGER_DEPTH,
-               max_opening_width: float = frames.VGN_MAX_OPENING_WIDTH, centre_z: float | None = None,
+def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: float = dataset_frames.VGN_FINGER_DEPTH,
+               max_opening_width: float = dataset_frames.VGN_MAX_OPENING_WIDTH, centre_z: float | None = None,
                gripper: Any = None, rows: str = "point") -> dict[str, Any]:
     """Write ``setup.json``, ``scenes/<id>.npz`` and ``grasps.csv`` as VGN's ``vgn.io`` reads them.
 
     Task frame = world shifted so the workspace corner (x, y) is the origin and the table is at
     z = ``finger_depth``. ``size`` = the workspace's x extent. Positive = ``success and not collision``.
-    TCP = our grasp centre moved back by ``centre_z`` (default ``frames.vgn_centre_z(gripper)``; ``gripper``: a
+    TCP = our grasp centre moved back by ``centre_z`` (default ``dataset_frames.vgn_centre_z(gripper)``; ``gripper``: a
     GripperSpec, a spec's ``gripper`` value (preset name or mapping), or ``None`` for the Franka preset).
     ``rows``: ``"point"`` (VGN's one row per sampled point) or ``"all"`` (every stored row). Negatives are
     written with ``max_opening_width`` (VGN's 0.08). All records must share one intrinsic matrix and image size
@@ -221,7 +215,7 @@ def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: f
     if rows not in ROW_MODES:
         raise ValueError(f"VGN export rows: got {rows!r}; allowed: {', '.join(ROW_MODES)}")
     gripper = _gripper(gripper)
-    centre_z = frames.vgn_centre_z(gripper) if centre_z is None else float(centre_z)
+    centre_z = dataset_frames.vgn_centre_z(gripper) if centre_z is None else float(centre_z)
     out_dir = Path(out_dir)
     (out_dir / "scenes").mkdir(parents=True, exist_ok=True)
     setup = None
@@ -250,7 +244,7 @@ def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: f
         g = r.labels.grasps
         if len(g):
             idx, lab = vgn_rows(g, rows)
-            T = frames.ours_to_vgn(T_task_world[None] @ grasp_poses(g)[idx], centre_z)
+            T = dataset_frames.ours_to_vgn(T_task_world[None] @ grasp_poses(g)[idx], centre_z)
             q = matrix_to_quat(T[:, :3, :3])
             width = np.where(lab == 1, np.asarray(g.width, np.float64)[idx], float(max_opening_width))
             for j in range(len(idx)):

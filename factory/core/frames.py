@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspfactory.factory.core.typing import F64
+from graspfactory.factory.core.arrays import F64
 
 #: 180° about +z: maps a grasp frame to its symmetric twin (R @ FLIP_Z).
 FLIP_Z = np.diag([-1.0, -1.0, 1.0])

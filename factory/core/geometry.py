@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspfactory.factory.core.typing import F64
+from graspfactory.factory.core.arrays import F64
 
 __all__ = [
     "depth_to_points",

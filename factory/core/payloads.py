@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from graspfactory.factory.core.arrays import F32, F64, I32
 from graspfactory.factory.core.tables import ColumnTable, column
-from graspfactory.factory.core.typing import F32, F64, I32
 
 # --------------------------------------------------------------------------------------------- assets
 

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import make_asset, make_record, write_obj
+from graspfactory.factory.converters import dataset_frames
+from graspfactory.factory.converters.meshes import make_asset, write_obj
+from graspfactory.factory.converters.records import make_record
 from graspfactory.factory.core.frames import frame_from_axes, matrix_to_quat, translate
 from graspfactory.factory.core.payloads import DepthViews, GraspTable, SceneState, SuctionTable
 
@@ -57,7 +58,7 @@ def write_acronym_fixture(root: Path, name: str = "Box_abc123_0.001", mesh_rel: 
     v, f = box_mesh(ACR_BOX_MM, ACR_BOX_CENTRE_MM)
     write_obj(root / mesh_rel, v, f)
     T_ours, ok = acronym_grasps_mesh_frame()
-    T_hand = frames.ours_to_panda(T_ours)
+    T_hand = dataset_frames.ours_to_panda(T_ours)
     p = root / "grasps" / f"{name}.h5"
     p.parent.mkdir(parents=True, exist_ok=True)
     vol = np.prod(ACR_BOX_MM) * ACR_SCALE**3
@@ -155,8 +156,8 @@ def write_graspnet_fixture(root: Path, H: int = 36, W: int = 48, suction: bool =
     import scipy.io
     from PIL import Image
 
-    from graspfactory.factory.converters._common import write_ply
     from graspfactory.factory.converters.graspnet import write_annotation_xml
+    from graspfactory.factory.converters.meshes import write_ply
 
     rng = np.random.default_rng(0)
     models = {0: box_mesh((0.06, 0.04, 0.05), (0.01, 0.0, 0.02)), 5: box_mesh((0.05, 0.05, 0.03), (0.0, 0.0, 0.0))}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from formats_fixtures import ACR_BOX_CENTRE_MM, ACR_SCALE, acronym_grasps_mesh_frame
 
-from graspfactory.factory.converters import acronym, frames
+from graspfactory.factory.converters import acronym, dataset_frames
 from graspfactory.factory.core.frames import grasp_poses
 from graspfactory.factory.core.payloads import GraspOutcome
 
@@ -107,9 +107,9 @@ def test_panda_pads_coincide_with_ours(acronym_root: Path) -> None:
     """The Panda pad centres at the ACRONYM pose coincide with our pads at our pose."""
     T_ours, _ = acronym_grasps_mesh_frame()
     w = np.array([0.06, 0.08, 0.05])
-    T_panda = frames.ours_to_panda(T_ours)
-    np.testing.assert_allclose(frames.apply(T_panda, frames.panda_pad_points(w)),
-                               frames.apply(T_ours, frames.ours_pad_points(w)), atol=1e-12)
+    T_panda = dataset_frames.ours_to_panda(T_ours)
+    np.testing.assert_allclose(dataset_frames.apply(T_panda, dataset_frames.panda_pad_points(w)),
+                               dataset_frames.apply(T_ours, dataset_frames.ours_pad_points(w)), atol=1e-12)
 
 
 @pytest.mark.sim

@@ -7,8 +7,8 @@ import pytest
 from formats_fixtures import box_mesh, grasp_T, two_box_record
 
 from graspfactory.factory.converters import contact_graspnet as cgn
-from graspfactory.factory.converters import frames
-from graspfactory.factory.converters._common import write_obj
+from graspfactory.factory.converters import dataset_frames
+from graspfactory.factory.converters.meshes import write_obj
 
 
 def write_cgn_fixture(root: Path) -> None:
@@ -17,8 +17,8 @@ def write_cgn_fixture(root: Path) -> None:
     write_obj(root / "meshes" / "Box" / "abc.obj", v, f)
     obj_T = np.eye(4)
     obj_T[:3, 3] = [0.0, 0.0, 0.3 + 0.05]  # centred mesh (vertex mean) 5 cm above the table top
-    G = np.stack([frames.ours_to_panda(grasp_T([0.0, 0.0, 0.35], (0, 0, -1), (1, 0, 0))),
-                  frames.ours_to_panda(grasp_T([0.0, 0.0, 0.36], (1, 0, 0), (0, 1, 0)))])
+    G = np.stack([dataset_frames.ours_to_panda(grasp_T([0.0, 0.0, 0.35], (0, 0, -1), (1, 0, 0))),
+                  dataset_frames.ours_to_panda(grasp_T([0.0, 0.0, 0.36], (1, 0, 0), (0, 1, 0)))])
     C = np.array([[[-0.02, 0, 0.35], [0.02, 0, 0.35]], [[0, -0.03, 0.36], [0, 0.03, 0.36]]])
     (root / "scene_contacts").mkdir(parents=True)
     np.savez(root / "scene_contacts" / "000000.npz", grasp_transforms=G, scene_contact_points=C,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from formats_fixtures import GN_CELLS, grasp_T, two_box_record, write_graspnet_fixture
 
-from graspfactory.factory.converters import frames, graspnet
+from graspfactory.factory.converters import dataset_frames, graspnet
 from graspfactory.factory.core.frames import grasp_poses
 
 
@@ -18,15 +18,15 @@ def _views_reference(n: int = 300) -> np.ndarray:
 
 
 def test_views_and_view_matrix() -> None:
-    v = frames.graspnet_views()
+    v = dataset_frames.graspnet_views()
     # graspnetAPI computes the lattice in float32 (cos of angles up to ~1160 rad): ~5e-5 from float64
     assert v.dtype == np.float32
     np.testing.assert_allclose(v, _views_reference(), atol=2e-4)
-    R = frames.graspnet_view_matrix(-v[[17, 299]], np.array([np.pi / 4, 0.0]))
+    R = dataset_frames.graspnet_view_matrix(-v[[17, 299]], np.array([np.pi / 4, 0.0]))
     np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), (2, 3, 3)), atol=1e-12)
     np.testing.assert_allclose(R[:, :, 0], -v[[17, 299]] / np.linalg.norm(v[[17, 299]], axis=1, keepdims=True), atol=1e-6)
     # the in-plane turn is about the approach axis: y of angle 0 rotated by +45° about x
-    R0 = frames.graspnet_view_matrix(-v[[17]], np.array([0.0]))[0]
+    R0 = dataset_frames.graspnet_view_matrix(-v[[17]], np.array([0.0]))[0]
     np.testing.assert_allclose(R[0, :, 1], np.cos(np.pi / 4) * R0[:, 1] + np.sin(np.pi / 4) * R0[:, 2], atol=1e-12)
     # graspnetAPI's horizontal y axis (−a_y, a_x, 0)
     a = R0[:, 0]
@@ -54,7 +54,7 @@ def test_import_known_answers(tmp_path: Path) -> None:
     g = r.labels.grasps
     assert len(g) == 2
     assert sorted(g.min_mu.tolist()) == pytest.approx([0.2, 0.4])
-    views = frames.graspnet_views()
+    views = dataset_frames.graspnet_views()
     for (k, p, v, ai, di), (mu, selfc, scenec) in GN_CELLS.items():
         if selfc or scenec or mu > 0.4:
             continue
@@ -164,15 +164,15 @@ def test_graspnet_jaws_coincide_with_ours() -> None:
     T = np.stack([grasp_T([0.1, 0.2, 0.05], (0, 0, -1), (1, 0, 0)), grasp_T([0, 0, 0.1], (1, 1, -1), (0, 1, 1))])
     w = np.array([0.03, 0.07])
     for depth in (0.01, 0.04):
-        R, t = frames.ours_to_graspnet(T, depth)
+        R, t = dataset_frames.ours_to_graspnet(T, depth)
         Tg = np.tile(np.eye(4), (2, 1, 1))
         Tg[:, :3, :3], Tg[:, :3, 3] = R, t
-        np.testing.assert_allclose(frames.apply(Tg, frames.graspnet_contact_points(w, depth)),
-                                   frames.apply(T, frames.ours_pad_points(w)), atol=1e-12)
+        np.testing.assert_allclose(dataset_frames.apply(Tg, dataset_frames.graspnet_contact_points(w, depth)),
+                                   dataset_frames.apply(T, dataset_frames.ours_pad_points(w)), atol=1e-12)
         np.testing.assert_allclose(R[:, :, 0], T[:, :3, 2], atol=1e-12)  # approach
-        np.testing.assert_allclose(frames.graspnet_to_ours(R, t, depth), T, atol=1e-12)
+        np.testing.assert_allclose(dataset_frames.graspnet_to_ours(R, t, depth), T, atol=1e-12)
     # ACRONYM → GraspNet axes as in formats.md §0: x_gn = z_acr, y_gn = x_acr, z_gn = y_acr
-    R, _ = frames.ours_to_graspnet(T)
+    R, _ = dataset_frames.ours_to_graspnet(T)
     np.testing.assert_allclose(R[:, :, 1], T[:, :3, 0], atol=1e-12)
     np.testing.assert_allclose(R[:, :, 2], T[:, :3, 1], atol=1e-12)
 
@@ -194,7 +194,7 @@ def test_exported_positives_hold_the_object_between_graspnets_fingers(tmp_path: 
     between the fingers and none in them; the previous export (tips at our pad centre, exact width, sparse
     PLY) failed that test."""
     from graspfactory.factory.camera import look_at
-    from graspfactory.factory.converters._common import load_mesh
+    from graspfactory.factory.converters.meshes import load_mesh
     from graspfactory.factory.core.errors import Ctx
     from graspfactory.factory.core.payloads import DepthViews
     from graspfactory.factory.testing.labelers import box_asset, make_record, make_state, resting
@@ -228,9 +228,9 @@ def test_exported_positives_hold_the_object_between_graspnets_fingers(tmp_path: 
     assert len(arr) >= 5 and np.mean(good) >= 0.9, res
     # the same rows written the previous way (GraspNet tips at our pad centre, exact width) graze or miss the box
     gs = g.take(np.flatnonzero(g.success & ~g.collision))
-    R, t = frames.ours_to_graspnet(np.linalg.inv(T_wc[0])[None] @ grasp_poses(gs))
+    R, t = dataset_frames.ours_to_graspnet(np.linalg.inv(T_wc[0])[None] @ grasp_poses(gs))
     old = np.zeros((len(gs), 17))
-    old[:, 1], old[:, 3], old[:, 4:13], old[:, 13:16] = gs.width, frames.GN_DEFAULT_DEPTH, R.reshape(-1, 9), t
+    old[:, 1], old[:, 3], old[:, 4:13], old[:, 13:16] = gs.width, dataset_frames.GN_DEFAULT_DEPTH, R.reshape(-1, 9), t
     old_good = [n >= 10 and not hit for n, hit in (graspnet.graspnet_gripper_points(pts, r) for r in old)]
     assert np.mean(old_good) < 0.5, old_good
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from formats_fixtures import grasp_T, two_box_record
 
-from graspfactory.factory.converters import frames, vgn
+from graspfactory.factory.converters import dataset_frames, vgn
 from graspfactory.factory.core.frames import grasp_poses
 
 
@@ -94,18 +94,18 @@ def test_vgn_fingers_coincide_with_ours() -> None:
     g = PRESETS["franka"]
     T = np.stack([grasp_T([0.1, 0.2, 0.05], (0, 0, -1), (1, 0, 0)), grasp_T([0, 0, 0.1], (1, 1, -1), (0, 1, 1))])
     w = np.array([0.03, 0.07])
-    Tv = frames.ours_to_vgn(T)
-    assert frames.vgn_centre_z(g) == pytest.approx(0.0412) == pytest.approx(-g.palm_face_z)
+    Tv = dataset_frames.ours_to_vgn(T)
+    assert dataset_frames.vgn_centre_z(g) == pytest.approx(0.0412) == pytest.approx(-g.palm_face_z)
     for z_vgn, z_ours in ((0.0, g.palm_face_z), (0.025, g.tip_offset - g.finger_length / 2),
-                          (frames.VGN_FINGER_DEPTH, g.tip_offset)):
-        np.testing.assert_allclose(frames.apply(Tv, frames.vgn_finger_points(w, z_vgn)),
-                                   frames.apply(T, _our_finger_points(g, w, z_ours)), atol=1e-12)
+                          (dataset_frames.VGN_FINGER_DEPTH, g.tip_offset)):
+        np.testing.assert_allclose(dataset_frames.apply(Tv, dataset_frames.vgn_finger_points(w, z_vgn)),
+                                   dataset_frames.apply(T, _our_finger_points(g, w, z_ours)), atol=1e-12)
     # the TCP sits at our finger root: 41.2 mm behind our grasp centre, along the approach
     np.testing.assert_allclose(Tv[:, :3, 3], T[:, :3, 3] - 0.0412 * T[:, :3, 2], atol=1e-12)
     # approach axes agree and the VGN fingers are along its y
     np.testing.assert_allclose(Tv[:, :3, 2], T[:, :3, 2], atol=1e-12)
     np.testing.assert_allclose(Tv[:, :3, 1], T[:, :3, 0], atol=1e-12)
-    np.testing.assert_allclose(frames.vgn_to_ours(Tv), T, atol=1e-12)
+    np.testing.assert_allclose(dataset_frames.vgn_to_ours(Tv), T, atol=1e-12)
 
 
 def test_fast_quaternion_matches_scipy() -> None:
@@ -130,19 +130,19 @@ def test_all_frame_maps_invert_on_random_poses() -> None:
     T[:, :3, 3] = rng.uniform(-1, 1, (n, 3))
     w = rng.uniform(0, 0.1, n)
     d = rng.uniform(0.01, 0.04, n)
-    np.testing.assert_allclose(frames.panda_to_ours(frames.ours_to_panda(T)), T, atol=1e-12)
-    np.testing.assert_allclose(frames.vgn_to_ours(frames.ours_to_vgn(T)), T, atol=1e-12)
-    R, t = frames.ours_to_graspnet(T, d)
-    np.testing.assert_allclose(frames.graspnet_to_ours(R, t, d), T, atol=1e-12)
+    np.testing.assert_allclose(dataset_frames.panda_to_ours(dataset_frames.ours_to_panda(T)), T, atol=1e-12)
+    np.testing.assert_allclose(dataset_frames.vgn_to_ours(dataset_frames.ours_to_vgn(T)), T, atol=1e-12)
+    R, t = dataset_frames.ours_to_graspnet(T, d)
+    np.testing.assert_allclose(dataset_frames.graspnet_to_ours(R, t, d), T, atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1, atol=1e-12)
     Tg = np.tile(np.eye(4), (n, 1, 1))
     Tg[:, :3, :3], Tg[:, :3, 3] = R, t
-    ours = frames.apply(T, frames.ours_pad_points(w))
-    np.testing.assert_allclose(frames.apply(Tg, frames.graspnet_contact_points(w, d)), ours, atol=1e-12)
-    tips = frames.apply(T, _our_finger_points(None, w, 0.0088))  # VGN's fingertips = our fingertips (Franka)
-    np.testing.assert_allclose(frames.apply(frames.ours_to_vgn(T), frames.vgn_finger_points(w, frames.VGN_FINGER_DEPTH)),
+    ours = dataset_frames.apply(T, dataset_frames.ours_pad_points(w))
+    np.testing.assert_allclose(dataset_frames.apply(Tg, dataset_frames.graspnet_contact_points(w, d)), ours, atol=1e-12)
+    tips = dataset_frames.apply(T, _our_finger_points(None, w, 0.0088))  # VGN's fingertips = our fingertips (Franka)
+    np.testing.assert_allclose(dataset_frames.apply(dataset_frames.ours_to_vgn(T), dataset_frames.vgn_finger_points(w, dataset_frames.VGN_FINGER_DEPTH)),
                                tips, atol=1e-12)
-    np.testing.assert_allclose(frames.apply(frames.ours_to_panda(T), frames.panda_pad_points(w)), ours, atol=1e-12)
+    np.testing.assert_allclose(dataset_frames.apply(dataset_frames.ours_to_panda(T), dataset_frames.panda_pad_points(w)), ours, atol=1e-12)
 
 
 def _box_scene_record(successes, index=0):
@@ -174,7 +174,7 @@ def _box_scene_record(successes, index=0):
                        workspace_max=np.array([0.3, 0.3, 0.25]), table_size=np.array([0.6, 0.6]))
     import dataclasses
 
-    from graspfactory.factory.converters._common import make_record
+    from graspfactory.factory.converters.records import make_record
     return dataclasses.replace(make_record(index, state, views=views, grasps=g), spec_hash="f" * 64)
 
 
@@ -219,7 +219,7 @@ def test_vgn_loader_reads_the_export_per_point(tmp_path: Path) -> None:
     # centre (world z 0.03 → task 0.08 → TCP 0.1212); VGN's fingertips, 0.05 down the approach, at task z 0.0712 =
     # our fingertips (grasp centre − 0.0088), 1.88 cm into the 4 cm box below its top face at task z 0.09
     np.testing.assert_allclose(df["z"], 0.03 + 0.05 + 0.0412, atol=1e-9)
-    tips = df["z"] - frames.VGN_FINGER_DEPTH
+    tips = df["z"] - dataset_frames.VGN_FINGER_DEPTH
     np.testing.assert_allclose(tips, 0.03 + 0.05 - 0.0088, atol=1e-9)
     # all rows, on request
     vgn.export_vgn(recs, tmp_path / "a", rows="all")

@@ -46,8 +46,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspfactory.factory.core.arrays import F64
 from graspfactory.factory.core.frames import transform
-from graspfactory.factory.core.typing import F64
 
 #: Panda hand (ACRONYM / Contact-GraspNet): hand base → finger-pad centre, along +z (m).
 PANDA_PAD_Z = 0.1034
