@@ -502,3 +502,26 @@ def suction_scores_loop(geom: SceneGeometry, points: np.ndarray, normals: np.nda
             for i in range(len(points))]
     cat = lambda f: np.concatenate([getattr(o, f) for o in outs]) if outs else np.zeros(0)  # noqa: E731
     return SuctionScores(cat("seal"), cat("wrench"), cat("flatness"), cat("collision").astype(bool), cat("score"))
+
+
+# ------------------------------------------------------------------------- SuctionNet's label files (converters)
+
+
+def seal_labels(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, object_index: np.ndarray,
+                cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray]:
+    """SuctionNet's object-level seal labels of N points: (seal (N,) float64, protrusion (N,) bool: the object
+    rises more than ``SEAL_PROTRUDE`` above the tangent plane inside the rim, SuctionNet's seal-stage collision).
+    points (N, 3) m world, normals (N, 3) outward unit, object_index (N,) the object each point lies on."""
+    s, _ = seal_heights(geom, points, normals, object_index, cup)
+    return seal_from_heights(s, cup), np.any(s > SEAL_PROTRUDE, axis=1)
+
+
+def object_scene_labels(geom: SceneGeometry, points: np.ndarray, normals: np.ndarray, k: int,
+                        cup: SuctionCupSpec) -> tuple[np.ndarray, np.ndarray]:
+    """SuctionNet's scene-level labels of N points on object ``k`` at its pose in the scene: (wrench (N,) float64
+    about the object's centroid, approach collision (N,) bool with the scene). points (N, 3) m world, normals
+    (N, 3) outward unit."""
+    if len(points) == 0:
+        return np.zeros(0), np.zeros(0, bool)
+    centre = np.broadcast_to(object_centroids(geom)[k], np.shape(points))
+    return wrench_scores(points, normals, centre, cup.max_torque), approach_collision(geom, points, normals, cup)
