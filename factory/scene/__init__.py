@@ -29,7 +29,6 @@ from graspfactory.factory.core.payloads import ObjectAsset, SceneState
 from graspfactory.factory.scene import packed as _packed  # noqa: F401 - registers the "packed" layout
 from graspfactory.factory.scene import pile as _pile  # noqa: F401 - registers the "pile" layout
 from graspfactory.factory.scene import single as _single  # noqa: F401 - registers the "single" layout
-from graspfactory.factory.scene.common import Workspace
 from graspfactory.factory.scene.mjcf import SceneModel, body_poses, compile_scene, scene_mjspec, scene_model_from_state
 from graspfactory.factory.scene.redraw import REDRAW_PREFIX, build_with_redraws, count_redraws, redraw_rng
 from graspfactory.factory.scene.settle import SceneBuildError, SettleResult, SimulationBlowUp, UnsimulatableObject
@@ -45,6 +44,7 @@ from graspfactory.factory.scene.spec import (
     WorkspaceSpec,
     parse_layout,
 )
+from graspfactory.factory.scene.workspace import Workspace
 
 __all__ = [
     "build_scene",

@@ -21,11 +21,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from graspfactory.factory.core.frames import matrix_to_quat_wxyz
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = [
     "HULL_GROUP",
@@ -81,8 +86,8 @@ def scene_mjspec(
     offscreen: tuple[int, int] = (640, 480),
     znear: float = 0.01,
     zfar: float = 5.0,
-    extra: Callable[[object], None] | None = None,
-):
+    extra: Callable[[mujoco.MjSpec], None] | None = None,
+) -> mujoco.MjSpec:
     """Build (not compile) a ``mujoco.MjSpec`` of a table plus objects.
 
     assets : the objects (scene order = object index k), or a :class:`SceneState` (then its assets,
@@ -98,6 +103,23 @@ def scene_mjspec(
     extra : callback ``extra(spec)`` adding further bodies (e.g. a gripper) before compiling.
     """
     mujoco = _mujoco()
+    assets, T_world_obj, table_size, table_center = _scene_inputs(assets, T_world_obj, table_size, table_center)
+    if not (collision or visual):
+        raise ValueError("scene_mjspec: at least one of collision / visual must be set")
+    spec = _empty_spec(mujoco, table_center, timestep, offscreen, znear, zfar)
+    _add_table(spec, mujoco, table_size, table_center, table_friction)
+    for k, a in enumerate(assets):
+        _add_object(spec, mujoco, k, a, T_world_obj[k], free=free, collision=collision, visual=visual)
+    if extra is not None:
+        extra(spec)
+    return spec
+
+
+def _scene_inputs(assets: Sequence[ObjectAsset] | SceneState, T_world_obj: np.ndarray | None,
+                  table_size: Sequence[float] | None, table_center: Sequence[float] | None
+                  ) -> tuple[Sequence[ObjectAsset], np.ndarray, Sequence[float], Sequence[float]]:
+    """The arguments of :func:`scene_mjspec` with a :class:`SceneState` unpacked and the defaults filled in:
+    (assets, T_world_obj (K, 4, 4) float64 m world, table size (x, y) m, table centre (x, y) m)."""
     if isinstance(assets, SceneState):
         state = assets
         assets = state.assets
@@ -113,9 +135,12 @@ def scene_mjspec(
         T_world_obj = np.tile(np.eye(4), (K, 1, 1))
         T_world_obj[:, :2, 3] = np.asarray(table_center)[:2]
     T_world_obj = np.asarray(T_world_obj, dtype=np.float64).reshape(K, 4, 4)
-    if not (collision or visual):
-        raise ValueError("scene_mjspec: at least one of collision / visual must be set")
+    return assets, T_world_obj, table_size, table_center
 
+
+def _empty_spec(mujoco: ModuleType, table_center: Sequence[float], timestep: float, offscreen: tuple[int, int],
+                znear: float, zfar: float) -> mujoco.MjSpec:
+    """A spec with the compiler, solver and visual settings of every scene, and no bodies yet."""
     spec = mujoco.MjSpec()
     spec.modelname = "graspfactory_scene"
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -134,7 +159,12 @@ def scene_mjspec(
     spec.visual.quality.shadowsize = 64
     spec.visual.quality.numslices = 8
     spec.visual.quality.numstacks = 8
+    return spec
 
+
+def _add_table(spec: mujoco.MjSpec, mujoco: ModuleType, table_size: Sequence[float], table_center: Sequence[float],
+               table_friction: float | None) -> None:
+    """The table (a plane, top z = 0, ``table_size`` m centred on ``table_center``) and a light above it."""
     tf = 0.0 if table_friction is None else float(table_friction)
     spec.worldbody.add_geom(
         name=TABLE_NAME,
@@ -148,56 +178,56 @@ def scene_mjspec(
     )
     spec.worldbody.add_light(pos=[float(table_center[0]), float(table_center[1]), 2.0], dir=[0, 0, -1])
 
-    for k, a in enumerate(assets):
-        T = T_world_obj[k]
-        body = spec.worldbody.add_body(
-            name=f"obj{k}", pos=T[:3, 3].tolist(), quat=matrix_to_quat_wxyz(T[:3, :3]).tolist()
-        )
-        body.explicitinertial = True
-        body.mass = float(max(a.mass, 1e-6))
-        body.ipos = [0.0, 0.0, 0.0]
-        body.fullinertia = _inertia_fields(a.inertia)
-        if free:
-            body.add_freejoint(name=f"obj{k}_joint")
-        rgba = [0.3 + 0.6 * ((k * 37) % 10) / 10, 0.3 + 0.6 * ((k * 61) % 10) / 10, 0.8, 1.0]
-        if collision:
-            for j, (hv, hf) in enumerate(a.hulls):
-                mname = f"obj{k}_hull{j}"
-                spec.add_mesh(
-                    name=mname,
-                    uservert=np.asarray(hv, dtype=np.float64).ravel().tolist(),
-                    userface=np.asarray(hf, dtype=np.int32).ravel().tolist(),
-                )
-                body.add_geom(
-                    name=mname,
-                    type=mujoco.mjtGeom.mjGEOM_MESH,
-                    meshname=mname,
-                    friction=[float(a.friction), TORSIONAL_FRICTION, 0.0],
-                    condim=4,
-                    group=HULL_GROUP,
-                    rgba=rgba,
-                    contype=1,
-                    conaffinity=1,
-                )
-        if visual:
-            mname = f"obj{k}_visual"
+
+def _add_object(spec: mujoco.MjSpec, mujoco: ModuleType, k: int, a: ObjectAsset, T: np.ndarray, *, free: bool,
+                collision: bool, visual: bool) -> None:
+    """Object ``k``: body ``obj<k>`` at ``T`` (4, 4) m world, its mass and inertia, a free joint (``free``), its
+    convex hulls as collision geoms (``collision``) and its mesh as a visual geom (``visual``)."""
+    body = spec.worldbody.add_body(
+        name=f"obj{k}", pos=T[:3, 3].tolist(), quat=matrix_to_quat_wxyz(T[:3, :3]).tolist()
+    )
+    body.explicitinertial = True
+    body.mass = float(max(a.mass, 1e-6))
+    body.ipos = [0.0, 0.0, 0.0]
+    body.fullinertia = _inertia_fields(a.inertia)
+    if free:
+        body.add_freejoint(name=f"obj{k}_joint")
+    rgba = [0.3 + 0.6 * ((k * 37) % 10) / 10, 0.3 + 0.6 * ((k * 61) % 10) / 10, 0.8, 1.0]
+    if collision:
+        for j, (hv, hf) in enumerate(a.hulls):
+            mname = f"obj{k}_hull{j}"
             spec.add_mesh(
                 name=mname,
-                uservert=np.asarray(a.vertices, dtype=np.float64).ravel().tolist(),
-                userface=np.asarray(a.faces, dtype=np.int32).ravel().tolist(),
+                uservert=np.asarray(hv, dtype=np.float64).ravel().tolist(),
+                userface=np.asarray(hf, dtype=np.int32).ravel().tolist(),
             )
             body.add_geom(
                 name=mname,
                 type=mujoco.mjtGeom.mjGEOM_MESH,
                 meshname=mname,
-                group=VISUAL_GROUP,
+                friction=[float(a.friction), TORSIONAL_FRICTION, 0.0],
+                condim=4,
+                group=HULL_GROUP,
                 rgba=rgba,
-                contype=0,
-                conaffinity=0,
+                contype=1,
+                conaffinity=1,
             )
-    if extra is not None:
-        extra(spec)
-    return spec
+    if visual:
+        mname = f"obj{k}_visual"
+        spec.add_mesh(
+            name=mname,
+            uservert=np.asarray(a.vertices, dtype=np.float64).ravel().tolist(),
+            userface=np.asarray(a.faces, dtype=np.int32).ravel().tolist(),
+        )
+        body.add_geom(
+            name=mname,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=mname,
+            group=VISUAL_GROUP,
+            rgba=rgba,
+            contype=0,
+            conaffinity=0,
+        )
 
 
 @dataclass(eq=False)

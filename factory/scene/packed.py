@@ -13,10 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
-from graspfactory.factory.scene.common import Workspace, finish_scene, yaw_rotation
 from graspfactory.factory.scene.mjcf import compile_scene, scene_mjspec
-from graspfactory.factory.scene.settle import SceneBuildError, disable_object
+from graspfactory.factory.scene.settle import SceneBuildError, disable_object, finish_scene
 from graspfactory.factory.scene.spec import DEFAULT_SETTLE, LAYOUTS, Layout, PackedLayout, SettleSpec
+from graspfactory.factory.scene.workspace import Workspace, yaw_rotation
 
 __all__ = ["packed_scene", "build_packed"]
 

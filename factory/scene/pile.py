@@ -13,10 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
-from graspfactory.factory.scene.common import Workspace, bounding_radius, finish_scene, guarded_settle, random_rotation
 from graspfactory.factory.scene.mjcf import compile_scene, scene_mjspec
-from graspfactory.factory.scene.settle import SceneBuildError, SimulationBlowUp
+from graspfactory.factory.scene.settle import SceneBuildError, SimulationBlowUp, finish_scene, guarded_settle
 from graspfactory.factory.scene.spec import DEFAULT_SETTLE, LAYOUTS, Layout, PileLayout, SettleSpec
+from graspfactory.factory.scene.workspace import Workspace, bounding_radius, random_rotation
 
 __all__ = ["pile_scene", "build_pile"]
 

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from graspfactory.factory.core.payloads import ObjectAsset, SceneState
-from graspfactory.factory.scene.common import Workspace, finish_scene, random_rotation, yaw_rotation
 from graspfactory.factory.scene.mjcf import compile_scene, scene_mjspec
-from graspfactory.factory.scene.settle import SceneBuildError
+from graspfactory.factory.scene.settle import SceneBuildError, finish_scene
 from graspfactory.factory.scene.spec import DEFAULT_SETTLE, LAYOUTS, Layout, SettleSpec, SingleLayout
+from graspfactory.factory.scene.workspace import Workspace, random_rotation, yaw_rotation
 
 __all__ = ["stable_rotations", "single_scene", "build_single"]
 

@@ -252,7 +252,7 @@ LayoutSpec = PileLayout | PackedLayout | SingleLayout
 @dataclass(frozen=True)
 class Layout:
     """A registered layout: its spec class (``parse(m, ctx, ws)``, ``to_dict()``, ``settle``, ``max_objects``)
-    and ``build(layout_spec, assets, rng, ws) -> SceneState`` (``ws``: a :class:`factory.scene.common.Workspace`)."""
+    and ``build(layout_spec, assets, rng, ws) -> SceneState`` (``ws``: a :class:`factory.scene.workspace.Workspace`)."""
 
     spec: type
     build: Callable[[Any, Sequence[ObjectAsset], np.random.Generator, Any], SceneState]

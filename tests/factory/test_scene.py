@@ -6,12 +6,13 @@ import pytest
 from _b_assets import box, cylinder, mixed_set, sphere
 
 from graspfactory.factory.scene import SceneBuildError, build_scene, compile_scene, scene_mjspec, scene_model_from_state
-from graspfactory.factory.scene.common import Workspace, finish_scene
 from graspfactory.factory.scene.mjcf import body_poses
 from graspfactory.factory.scene.packed import packed_scene
 from graspfactory.factory.scene.pile import pile_scene
+from graspfactory.factory.scene.settle import finish_scene
 from graspfactory.factory.scene.single import single_scene
 from graspfactory.factory.scene.spec import SettleSpec
+from graspfactory.factory.scene.workspace import Workspace
 from graspfactory.factory.spec import SceneSpec
 
 pytestmark = pytest.mark.sim

@@ -20,11 +20,11 @@ from graspfactory.factory.scene import (
     redraw_rng,
     scene_mjspec,
 )
-from graspfactory.factory.scene.common import Workspace, finish_scene
 from graspfactory.factory.scene.pile import pile_scene
 from graspfactory.factory.scene.redraw import build_with_redraws, parse_redraw
-from graspfactory.factory.scene.settle import GRAVITY, settle, speed_bound
+from graspfactory.factory.scene.settle import GRAVITY, finish_scene, settle, speed_bound
 from graspfactory.factory.scene.spec import PileLayout, SettleSpec, WorkspaceSpec
+from graspfactory.factory.scene.workspace import Workspace
 from graspfactory.factory.testing.assets import box_asset
 
 WS = Workspace(np.array([0.0, 0.0, -0.05]), np.array([0.3, 0.3, 0.25]), np.array([0.6, 0.6]))
