@@ -10,9 +10,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import logging
+import multiprocessing as mp
 import os
 import pathlib
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,8 +27,16 @@ from graspfactory.factory.assets.decompose import (
     convex_hull,
     decompose,
     default_cache_dir,
+    run_coacd,
 )
-from graspfactory.factory.assets.mesh import MeshRejected, mass_properties, mesh_hash, normalised_mesh, prepare_mesh
+from graspfactory.factory.assets.mesh import (
+    MeshRejected,
+    PreparedMesh,
+    mass_properties,
+    mesh_hash,
+    normalised_mesh,
+    prepare_mesh,
+)
 from graspfactory.factory.assets.sources import RawAsset
 from graspfactory.factory.assets.spec import SOURCES, ObjectsSpec
 from graspfactory.factory.core.distributions import Distribution
@@ -241,13 +251,11 @@ def run_hull_job(job: HullJob) -> list:
     """Convex parts of a deferred job: for a cached method the normalised frame (what the cache stores), else
     the object frame."""
     if job.cached:
-        from graspfactory.factory.assets.decompose import run_coacd
-
         return run_coacd(job.vertices, job.faces, job.params)
     return list(decompose(job.vertices, job.faces, convex=False, method=job.method, params=job.params, cache=None))
 
 
-def _asset(raw: RawAsset, p, hulls, objects: ObjectsSpec) -> ObjectAsset:
+def _asset(raw: RawAsset, p: PreparedMesh, hulls: Sequence[Hull], objects: ObjectsSpec) -> ObjectAsset:
     density = 1000.0  # placeholder for base assets; instances get the spec's density
     return ObjectAsset(asset_id=raw.asset_id, source=raw.source, mesh_hash=mesh_hash(p.vertices, p.faces),
                        vertices=p.vertices, faces=p.faces, hulls=tuple(hulls), scale=1.0, density=density,
@@ -256,8 +264,6 @@ def _asset(raw: RawAsset, p, hulls, objects: ObjectsSpec) -> ObjectAsset:
 
 
 def _coacd_job(args: tuple[np.ndarray, np.ndarray, dict]) -> list:
-    from graspfactory.factory.assets.decompose import run_coacd
-
     return run_coacd(*args)
 
 
@@ -282,9 +288,35 @@ def build_library(objects_spec: ObjectsSpec, *, base_dir: str | os.PathLike[str]
     base = pathlib.Path(base_dir) if base_dir is not None else None
     dec = objects_spec.decomposition
     params = dec.coacd_params()
+    prepared, rejected = _prepared_meshes(objects_spec, base)
+    # decomposition: convex meshes are their own hull; CoACD results come from the cache or are computed once
+    plan = _plan_hulls(prepared, dec.method, params, cache, lazy)
+    if plan.pending:
+        _decompose_pending(plan.pending, params, cache, workers)
+    for aid, (centre, extent, key) in plan.denorm.items():
+        parts = cache.load(key)
+        if parts is None:  # pragma: no cover - the entry was just written
+            raise RuntimeError(f"hull cache entry {cache.path(key)} vanished")
+        if key not in plan.pending:
+            cache.hits += 1
+        plan.hulls[aid] = tuple((v * extent + centre, f) for v, f in parts)
+    repaired: list[Rejection] = []
+    for raw, p in prepared:
+        if plan.hulls[raw.asset_id]:  # deferred ones are checked when filled in (ObjectLibrary.with_hulls)
+            plan.hulls[raw.asset_id], notes = checked_parts(raw.asset_id, p.vertices, plan.hulls[raw.asset_id])
+            repaired.extend((raw.source, raw.asset_id, n) for n in notes)
+    assets = [_asset(raw, p, plan.hulls[raw.asset_id], objects_spec) for raw, p in prepared]
+    return ObjectLibrary(tuple(assets), tuple(rejected), cache.hits - h0, cache.misses - m0, deferred=plan.deferred,
+                         cache=cache, repaired=tuple(repaired))
+
+
+def _prepared_meshes(objects_spec: ObjectsSpec, base: pathlib.Path | None
+                     ) -> tuple[list[tuple[RawAsset, PreparedMesh]], list[Rejection]]:
+    """Every mesh of the spec's sources loaded and prepared (:func:`prepare_mesh`), those of the spec's split only,
+    and the rejections (sources matching nothing, duplicate ids, meshes preparation refused)."""
     rejected: list[Rejection] = []
     seen: set[str] = set()
-    prepared: list[tuple[RawAsset, object]] = []
+    prepared: list[tuple[RawAsset, PreparedMesh]] = []
     for src in objects_spec.sources:
         raws = SOURCES.get(src.type).load(src, base)
         if not raws:
@@ -302,64 +334,68 @@ def build_library(objects_spec: ObjectsSpec, *, base_dir: str | os.PathLike[str]
                 rejected.append((raw.source, raw.name, str(e)))
     if objects_spec.split != "all":
         prepared = [(r, p) for r, p in prepared if split_of(r.asset_id, objects_spec.test_fraction) == objects_spec.split]
+    return prepared, rejected
 
-    # decomposition: convex meshes are their own hull; CoACD results come from the cache or are computed once
-    hulls: dict[str, tuple] = {}
-    pending: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    denorm: dict[str, tuple[np.ndarray, float, str]] = {}
-    cached = DECOMPOSITIONS.get(dec.method).cached
-    deferred: dict[str, HullJob] = {}
+
+@dataclass
+class _HullPlan:
+    """How each prepared mesh gets its convex parts (:func:`_plan_hulls`).
+
+    hulls : asset id → parts known now (``()`` for deferred and cached ones, filled in later);
+    pending : cache key → normalised mesh (V, 3), (F, 3) to decompose now (cache misses);
+    denorm : asset id → (centre (3,) m, extent m, cache key) of the cached decompositions, normalised frame;
+    deferred : asset id → the job that decomposes it later (``lazy``)."""
+
+    hulls: dict[str, tuple] = field(default_factory=dict)
+    pending: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    denorm: dict[str, tuple[np.ndarray, float, str]] = field(default_factory=dict)
+    deferred: dict[str, HullJob] = field(default_factory=dict)
+
+
+def _plan_hulls(prepared: Sequence[tuple[RawAsset, PreparedMesh]], method: str, params: dict, cache: HullCache,
+                lazy: bool) -> _HullPlan:
+    """Convex meshes (and uncached methods) are decomposed at once; cached methods look up the cache by the
+    normalised mesh's key; with ``lazy`` every non-convex mesh becomes a :class:`HullJob` instead."""
+    plan = _HullPlan()
+    cached = DECOMPOSITIONS.get(method).cached
     for raw, p in prepared:
         if lazy and not p.convex and not cached:  # deferred too: a grown dataset decomposes only what it uses
-            deferred[raw.asset_id] = HullJob(f"{dec.method}:{mesh_hash(p.vertices, p.faces)}", p.vertices, p.faces,
-                                             np.zeros(3), 1.0, dict(params), method=dec.method)
-            hulls[raw.asset_id] = ()
+            plan.deferred[raw.asset_id] = HullJob(f"{method}:{mesh_hash(p.vertices, p.faces)}", p.vertices, p.faces,
+                                                  np.zeros(3), 1.0, dict(params), method=method)
+            plan.hulls[raw.asset_id] = ()
             continue
         if p.convex or not cached:
-            hulls[raw.asset_id] = decompose(p.vertices, p.faces, convex=p.convex, method=dec.method,
-                                            params=params, cache=None)
+            plan.hulls[raw.asset_id] = decompose(p.vertices, p.faces, convex=p.convex, method=method,
+                                                 params=params, cache=None)
             continue
         vn, fn, centre, extent, h = normalised_mesh(p.vertices, p.faces)
         key = cache.key(h, params)
         if lazy:
-            deferred[raw.asset_id] = HullJob(key, vn, fn, np.asarray(centre, np.float64), float(extent), dict(params),
-                                             method=dec.method)
-            hulls[raw.asset_id] = ()
+            plan.deferred[raw.asset_id] = HullJob(key, vn, fn, np.asarray(centre, np.float64), float(extent),
+                                                  dict(params), method=method)
+            plan.hulls[raw.asset_id] = ()
             continue
-        denorm[raw.asset_id] = (centre, extent, key)
-        if key not in pending and cache.load(key) is None:
-            pending[key] = (vn, fn)
-    if pending:
-        log.info("CoACD: decomposing %d meshes (%d workers); results are cached in %s", len(pending), workers,
-                 cache.root)
-        keys = list(pending)
-        jobs = [(pending[k][0], pending[k][1], params) for k in keys]
-        if workers > 1 and len(jobs) > 1:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
+        plan.denorm[raw.asset_id] = (centre, extent, key)
+        if key not in plan.pending and cache.load(key) is None:
+            plan.pending[key] = (vn, fn)
+    return plan
 
-            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
-                results = list(ex.map(_coacd_job, jobs))
-        else:
-            results = [_coacd_job(j) for j in jobs]
-        for k, r in zip(keys, results, strict=True):
-            cache.store(k, r)
-            cache.misses += 1
-    for aid, (centre, extent, key) in denorm.items():
-        parts = cache.load(key)
-        if parts is None:  # pragma: no cover - the entry was just written
-            raise RuntimeError(f"hull cache entry {cache.path(key)} vanished")
-        if key not in pending:
-            cache.hits += 1
-        hulls[aid] = tuple((v * extent + centre, f) for v, f in parts)
-    repaired: list[Rejection] = []
-    for raw, p in prepared:
-        if hulls[raw.asset_id]:  # deferred ones are checked when filled in (ObjectLibrary.with_hulls)
-            hulls[raw.asset_id], notes = checked_parts(raw.asset_id, p.vertices, hulls[raw.asset_id])
-            repaired.extend((raw.source, raw.asset_id, n) for n in notes)
-    assets = [_asset(raw, p, hulls[raw.asset_id], objects_spec) for raw, p in prepared]
-    return ObjectLibrary(tuple(assets), tuple(rejected), cache.hits - h0, cache.misses - m0, deferred=deferred,
-                         cache=cache, repaired=tuple(repaired))
+
+def _decompose_pending(pending: Mapping[str, tuple[np.ndarray, np.ndarray]], params: dict, cache: HullCache,
+                       workers: int) -> None:
+    """CoACD on the cache misses (``workers`` > 1: that many spawned processes), stored in the cache."""
+    log.info("CoACD: decomposing %d meshes (%d workers); results are cached in %s", len(pending), workers,
+             cache.root)
+    keys = list(pending)
+    jobs = [(pending[k][0], pending[k][1], params) for k in keys]
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+            results = list(ex.map(_coacd_job, jobs))
+    else:
+        results = [_coacd_job(j) for j in jobs]
+    for k, r in zip(keys, results, strict=True):
+        cache.store(k, r)
+        cache.misses += 1
 
 
 def complete_hulls(library: object, decomposition: object, *,
@@ -375,8 +411,6 @@ def complete_hulls(library: object, decomposition: object, *,
 
     library : anything with ``assets`` (and optionally ``rejected``): an ObjectLibrary or a StoredLibrary.
     """
-    from graspfactory.factory.assets.mesh import mass_properties
-
     cache = cache_dir if isinstance(cache_dir, HullCache) else HullCache(cache_dir or default_cache_dir())
     assets = list(library.assets)  # type: ignore[attr-defined]
     rejected = tuple(tuple(r) for r in (getattr(library, "rejected", ()) or ()))
