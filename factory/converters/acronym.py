@@ -22,6 +22,7 @@ import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,10 @@ from graspfactory.factory.converters.meshes import AssetNames, load_mesh, make_a
 from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, translate
 from graspfactory.factory.core.payloads import GraspOutcome, GraspTable, ObjectAsset, SceneRecord, SceneState
+from graspfactory.factory.core.rng import scene_rng
+
+if TYPE_CHECKING:
+    from graspfactory.factory.spec.schema import SceneSpec
 
 log = logging.getLogger(__name__)
 
@@ -442,7 +447,7 @@ def _stable_pose(asset: ObjectAsset, rng: np.random.Generator) -> np.ndarray:
 def compose_scenes(assets: Sequence[ObjectAsset], tables: Sequence[GraspTable], n_scenes: int,
                    objects_per_scene: tuple[int, int] = (5, 10), *, seed: int = 0, size: float = 0.6,
                    lower_table: float = 0.02, gap: float = 0.002, max_tries: int = 100,
-                   spec=None) -> list[SceneRecord]:  # noqa: ANN001
+                   spec: SceneSpec | None = None) -> list[SceneRecord]:
     """Tabletop scenes from ACRONYM objects, with their grasps carried in and re-checked for collision.
 
     Per scene (rng = ``factory.core.rng.scene_rng(seed, i, "scene")``): draw ``U{lo..hi}`` objects without
@@ -457,76 +462,92 @@ def compose_scenes(assets: Sequence[ObjectAsset], tables: Sequence[GraspTable], 
     factory's own ``factory.scene.build_scene`` (its layout, workspace and table) instead of the geometric
     placement above, and objects the factory removes are dropped with their grasps (noted in ``removed``).
     """
-    from graspfactory.factory.core.rng import scene_rng
-
     lo, hi = objects_per_scene
     if not (1 <= lo <= hi):
         raise ValueError(f"objects_per_scene: expected 1 <= lo <= hi, got {objects_per_scene}")
     if not assets:
         raise ValueError("compose_scenes: no objects")
-    table_size = np.array([1.0, 1.2])
-    if spec is not None:
-        ws = spec.workspace
-        table_size = np.asarray(ws.table_size, float)
-    import fcl
-
+    table_size = np.array([1.0, 1.2]) if spec is None else np.asarray(spec.workspace.table_size, float)
     records = []
     for i in range(n_scenes):
         rng = scene_rng(seed, i, "scene")
         k = int(rng.integers(lo, hi + 1))
         pick = rng.choice(len(assets), size=min(k, len(assets)), replace=False)
-        placed: list[int] = []
-        poses: list[np.ndarray] = []
-        objs: list = []
-        removed: list[str] = []
         if spec is not None:
-            from graspfactory.factory.scene import build_scene
-
-            built = build_scene(spec, [assets[a] for a in pick], rng)
-            by_id = {assets[a].asset_id: int(a) for a in pick}
-            for a, T in zip(built.assets, built.T_world_obj, strict=True):
-                placed.append(by_id[a.asset_id])
-                poses.append(np.asarray(T, np.float64))
-                objs.append(_fcl_mesh(a.vertices, a.faces, np.asarray(T, np.float64)))
-            removed = list(built.removed)
-            pick = []
-        for a_i in pick:
-            a = assets[a_i]
-            margin = float(np.max(np.linalg.norm(a.vertices[:, :2], axis=1)))
-            for _ in range(max_tries):
-                T = _stable_pose(a, rng)
-                T[:2, 3] = rng.uniform(min(margin, size / 2), max(size - margin, size / 2), size=2)
-                T[2, 3] += gap
-                o = _fcl_mesh(a.vertices, a.faces, T)
-                if not objs:
-                    break
-                m = fcl.DynamicAABBTreeCollisionManager()
-                m.registerObjects(objs)
-                m.setup()
-                if not _collides(m, o):
-                    break
-            else:
-                removed.append(f"{a.asset_id}: no collision-free placement in {max_tries} tries")
-                continue
-            placed.append(int(a_i))
-            poses.append(T)
-            objs.append(o)
-        if spec is not None:
-            state = dataclasses.replace(built, removed=tuple(removed))
+            state, placed, poses = _factory_placement(spec, assets, pick, rng)
         else:
-            state = SceneState(
-                assets=tuple(assets[a] for a in placed), T_world_obj=np.array(poses).reshape(-1, 4, 4),
-                workspace_min=np.array([0.0, 0.0, -0.05]), workspace_max=np.array([size, size, size - 0.05]),
-                table_size=table_size, removed=tuple(removed),
-            )
-        parts = []
-        for j, (a_i, T) in enumerate(zip(placed, poses, strict=True)):
-            g = tables[a_i]
-            Tg = T[None] @ grasp_poses(g)
-            col = recheck_in_scene(state, j, Tg, lower_table=lower_table)
-            cts = g.contacts.astype(np.float64) @ T[:3, :3].T + T[:3, 3]
-            parts.append(grasp_table(Tg, g.width, j, success=g.success & ~col, collision=col, min_mu=g.min_mu,
-                                     physics=g.physics, contacts=cts.astype(np.float32)))
-        grasps = GraspTable.concat(parts) if parts else GraspTable.empty()
+            state, placed, poses = _geometric_placement(assets, pick, rng, size=size, gap=gap, max_tries=max_tries,
+                                                        table_size=table_size)
+        grasps = _scene_grasps(state, placed, poses, tables, lower_table)
         records.append(make_record(i, state, grasps=grasps, seed=seed))
     return records
+
+
+def _factory_placement(spec: SceneSpec, assets: Sequence[ObjectAsset], pick: np.ndarray, rng: np.random.Generator
+                       ) -> tuple[SceneState, list[int], list[np.ndarray]]:
+    """The picked objects laid out and settled by ``factory.scene.build_scene``: (the scene, the asset index of
+    each object that stayed, its pose (4, 4) float64 m world)."""
+    from graspfactory.factory.scene import build_scene
+
+    built = build_scene(spec, [assets[a] for a in pick], rng)
+    by_id = {assets[a].asset_id: int(a) for a in pick}
+    placed = [by_id[a.asset_id] for a in built.assets]
+    poses = [np.asarray(T, np.float64) for T in built.T_world_obj]
+    return dataclasses.replace(built, removed=tuple(built.removed)), placed, poses
+
+
+def _geometric_placement(assets: Sequence[ObjectAsset], pick: np.ndarray, rng: np.random.Generator, *, size: float,
+                         gap: float, max_tries: int, table_size: np.ndarray
+                         ) -> tuple[SceneState, list[int], list[np.ndarray]]:
+    """``acronym_tools.Scene.random_arrangement``: each picked object in a stable resting pose with a random yaw
+    at a uniform xy in ``[0, size]²``, ``gap`` m above the table, not touching those placed before (``max_tries``
+    per object; one that never fits is noted in ``removed``). Returns (the scene, the asset index of each placed
+    object, its pose (4, 4) float64 m world)."""
+    import fcl
+
+    placed: list[int] = []
+    poses: list[np.ndarray] = []
+    objs: list = []
+    removed: list[str] = []
+    for a_i in pick:
+        a = assets[a_i]
+        margin = float(np.max(np.linalg.norm(a.vertices[:, :2], axis=1)))
+        for _ in range(max_tries):
+            T = _stable_pose(a, rng)
+            T[:2, 3] = rng.uniform(min(margin, size / 2), max(size - margin, size / 2), size=2)
+            T[2, 3] += gap
+            o = _fcl_mesh(a.vertices, a.faces, T)
+            if not objs:
+                break
+            m = fcl.DynamicAABBTreeCollisionManager()
+            m.registerObjects(objs)
+            m.setup()
+            if not _collides(m, o):
+                break
+        else:
+            removed.append(f"{a.asset_id}: no collision-free placement in {max_tries} tries")
+            continue
+        placed.append(int(a_i))
+        poses.append(T)
+        objs.append(o)
+    state = SceneState(
+        assets=tuple(assets[a] for a in placed), T_world_obj=np.array(poses).reshape(-1, 4, 4),
+        workspace_min=np.array([0.0, 0.0, -0.05]), workspace_max=np.array([size, size, size - 0.05]),
+        table_size=table_size, removed=tuple(removed),
+    )
+    return state, placed, poses
+
+
+def _scene_grasps(state: SceneState, placed: Sequence[int], poses: Sequence[np.ndarray], tables: Sequence[GraspTable],
+                  lower_table: float) -> GraspTable:
+    """Each placed object's grasps moved with it (``T_world_obj · T_obj_grasp``, contacts too) and re-checked in the
+    scene (:func:`recheck_in_scene`): ``collision`` set, ``success`` and not ``collision``."""
+    parts = []
+    for j, (a_i, T) in enumerate(zip(placed, poses, strict=True)):
+        g = tables[a_i]
+        Tg = T[None] @ grasp_poses(g)
+        col = recheck_in_scene(state, j, Tg, lower_table=lower_table)
+        cts = g.contacts.astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        parts.append(grasp_table(Tg, g.width, j, success=g.success & ~col, collision=col, min_mu=g.min_mu,
+                                 physics=g.physics, contacts=cts.astype(np.float32)))
+    return GraspTable.concat(parts) if parts else GraspTable.empty()
