@@ -16,7 +16,7 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from graspfactory.benchmarks import cli as bench_cli
 from graspfactory.factory.converters import ConversionError
@@ -27,6 +27,9 @@ from graspfactory.factory.store.writer import StoreError
 from graspfactory.models import cli as models_cli
 from graspfactory.reports import cli as reports_cli
 from graspfactory.reports.viewer import cli as viewer_cli
+
+if TYPE_CHECKING:
+    from graspfactory.factory.pipeline.generate import GenerateResult
 
 GENERATE_EXIT = """\
 exit status:
@@ -107,7 +110,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return _generate_status(res)
 
 
-def _generate_status(res: Any) -> int:
+def _generate_status(res: GenerateResult) -> int:
     """Exit status of ``generate``: 0 when every planned scene was written, else 1 with the reason on stderr
     (the failed scenes are recorded in the dataset; ``inspect`` lists them)."""
     if res.ok:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 class ConversionError(ValueError):
@@ -27,7 +28,7 @@ class ConversionError(ValueError):
         super().__init__(f"{self.file}: {field}: {problem}" if field else f"{self.file}: {problem}")
 
 
-def check_array(file: Any, field: str, value: Any, *, shape: tuple[int | None, ...] | None = None,
+def check_array(file: str | os.PathLike[str], field: str, value: ArrayLike, *, shape: tuple[int | None, ...] | None = None,
                 kind: str | None = None, finite: bool = False) -> np.ndarray:
     """Return ``value`` as an array after checking its shape (None = any size) and dtype kind ('f', 'i', 'b', 'U', 'S', 'n' = number)."""
     arr = np.asarray(value)

@@ -20,13 +20,18 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from graspfactory.factory.converters.formats import Format, Option
+    from graspfactory.factory.core.registry import Registry
 
 log = logging.getLogger(__name__)
 
 
-def _formats() -> Any:
+def _formats() -> Registry[Format]:
     """The format registry, filled: ``convert`` registers the public formats when it is imported."""
     from graspfactory.factory.converters import convert  # noqa: F401 - registers the formats
     from graspfactory.factory.converters.formats import FORMATS
@@ -34,12 +39,12 @@ def _formats() -> Any:
     return FORMATS
 
 
-def _add_options(p: argparse.ArgumentParser, options: Any) -> None:
+def _add_options(p: argparse.ArgumentParser, options: Iterable[Option]) -> None:
     for o in options:
         p.add_argument(*o.flags, **o.kwargs)
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``convert`` and ``export`` command groups to an argparse subparsers object, one sub-command
     per registered format (``formats.FORMATS``) that has an importer / an exporter."""
     formats = _formats()

@@ -12,7 +12,7 @@ import json
 import logging
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from graspfactory.factory.converters import acronym, contact_graspnet, graspnet, vgn
 from graspfactory.factory.converters._store import converter_spec, write_converted
@@ -29,6 +29,9 @@ from graspfactory.factory.converters.formats import (
 )
 from graspfactory.factory.converters.meshes import unique_assets
 from graspfactory.factory.core.payloads import SceneRecord
+
+if TYPE_CHECKING:
+    from graspfactory.labelers.gripper import GripperSpec
 
 log = logging.getLogger(__name__)
 
@@ -173,13 +176,13 @@ def export_dataset(fmt: str, dataset: str | Path, out_dir: Path, *, overwrite: b
 
 
 def _export_vgn(records: Iterable[SceneRecord], out: Path, *, converted_from: Mapping[str, Any],
-                rows: str = "point", gripper: Any = None) -> dict[str, Any]:
+                rows: str = "point", gripper: GripperSpec | str | Mapping[str, Any] | None = None) -> dict[str, Any]:
     return vgn.export_vgn(records, out, rows=rows, gripper=gripper)  # gripper: the dataset's (export_dataset)
 
 
 def _export_graspnet(records: Iterable[SceneRecord], out: Path, *, converted_from: Mapping[str, Any],
                      camera: str = "realsense", depth: float | None = None,
-                     gripper: Any = None, dense_labels: bool = False, dense_voxel: float = 0.005,
+                     gripper: GripperSpec | str | Mapping[str, Any] | None = None, dense_labels: bool = False, dense_voxel: float = 0.005,
                      progress: bool = True, graspnet_rule: bool = True) -> dict[str, Any]:
     """Scene ids of data converted from GraspNet are kept; other datasets are numbered from 0. ``gripper``: the
     dataset's (its fingertip offset places GraspNet's fingertips; None = the Franka preset). ``dense_labels``:
@@ -192,7 +195,7 @@ def _export_graspnet(records: Iterable[SceneRecord], out: Path, *, converted_fro
         dense_config = DenseConfig(voxel=float(dense_voxel))
     ids = converted_from.get("scene_ids") if converted_from.get("format") == "graspnet" else None
     return dict(graspnet.export_graspnet(records, out, camera=camera, depth=depth, scene_ids=ids,
-                                         gripper=vgn._gripper(gripper), dense_labels=dense_labels,
+                                         gripper=vgn.gripper_spec(gripper), dense_labels=dense_labels,
                                          dense_config=dense_config, progress=progress,
                                          graspnet_rule=graspnet_rule))
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -70,7 +70,7 @@ def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 def make_asset(asset_id: str, source: str, vertices: np.ndarray, faces: np.ndarray, *, scale: float = 1.0,
                density: float | None = None, mass: float | None = None, com: np.ndarray | None = None,
                inertia: np.ndarray | None = None, friction: float = 0.5, split: str = "train",
-               file: Any = "<mesh>", field: str = "mesh", bad_mesh: str = "error") -> tuple[ObjectAsset, np.ndarray]:
+               file: str | os.PathLike[str] = "<mesh>", field: str = "mesh", bad_mesh: str = "error") -> tuple[ObjectAsset, np.ndarray]:
     """Build an :class:`ObjectAsset` from a scaled mesh in its file frame.
 
     vertices : (V, 3) float64, m, the *scaled* mesh in its file frame. The mesh goes through the factory's

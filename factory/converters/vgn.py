@@ -27,9 +27,9 @@ import csv
 import hashlib
 import json
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,7 +37,10 @@ from graspfactory.factory.converters import dataset_frames
 from graspfactory.factory.converters.checked_io import ConversionError, check_array, npz_field, open_npz
 from graspfactory.factory.converters.records import grasp_table, make_record
 from graspfactory.factory.core.frames import grasp_poses, invert_transform, matrix_to_quat, pose_matrix, translate
-from graspfactory.factory.core.payloads import DepthViews, GraspOutcome, SceneRecord, SceneState
+from graspfactory.factory.core.payloads import DepthViews, GraspOutcome, GraspTable, SceneRecord, SceneState
+
+if TYPE_CHECKING:
+    from graspfactory.labelers.gripper import GripperSpec
 
 log = logging.getLogger(__name__)
 
@@ -100,7 +103,7 @@ def read_grasps_csv(path: Path) -> dict[str, np.ndarray]:
             "label": num[:, 8].astype(np.int64)}
 
 
-def import_vgn(root: Path, *, centre_z: float | None = None, gripper: Any = None) -> list[SceneRecord]:
+def import_vgn(root: Path, *, centre_z: float | None = None, gripper: GripperSpec | None = None) -> list[SceneRecord]:
     """A VGN raw-data root → one record per ``scenes/*.npz`` (sorted by id), grasps from grasps.csv.
 
     centre_z : VGN TCP → our grasp centre along the approach, m; default ``dataset_frames.vgn_centre_z(gripper)``
@@ -181,7 +184,7 @@ def point_groups(position: np.ndarray, approach: np.ndarray) -> list[tuple[int, 
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
-def vgn_rows(g: Any, rows: str = "point") -> tuple[np.ndarray, np.ndarray]:
+def vgn_rows(g: GraspTable, rows: str = "point") -> tuple[np.ndarray, np.ndarray]:
     """(row indices into the grasp table, labels 0/1) of what the VGN export writes (see the module doc)."""
     from graspfactory.labelers.samplers import widest_run_middle
 
@@ -201,7 +204,7 @@ def vgn_rows(g: Any, rows: str = "point") -> tuple[np.ndarray, np.ndarray]:
 
 def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: float = dataset_frames.VGN_FINGER_DEPTH,
                max_opening_width: float = dataset_frames.VGN_MAX_OPENING_WIDTH, centre_z: float | None = None,
-               gripper: Any = None, rows: str = "point") -> dict[str, Any]:
+               gripper: GripperSpec | str | Mapping[str, Any] | None = None, rows: str = "point") -> dict[str, Any]:
     """Write ``setup.json``, ``scenes/<id>.npz`` and ``grasps.csv`` as VGN's ``vgn.io`` reads them.
 
     Task frame = world shifted so the workspace corner (x, y) is the origin and the table is at
@@ -214,7 +217,7 @@ def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: f
     """
     if rows not in ROW_MODES:
         raise ValueError(f"VGN export rows: got {rows!r}; allowed: {', '.join(ROW_MODES)}")
-    gripper = _gripper(gripper)
+    gripper = gripper_spec(gripper)
     centre_z = dataset_frames.vgn_centre_z(gripper) if centre_z is None else float(centre_z)
     out_dir = Path(out_dir)
     (out_dir / "scenes").mkdir(parents=True, exist_ok=True)
@@ -262,7 +265,7 @@ def export_vgn(records: Sequence[SceneRecord], out_dir: Path, *, finger_depth: f
             "tcp_to_grasp_centre_m": centre_z}
 
 
-def _gripper(g: Any) -> Any:
+def gripper_spec(g: GripperSpec | str | Mapping[str, Any] | None) -> GripperSpec | None:
     """A GripperSpec from a GripperSpec, a spec's ``gripper`` value (preset name or mapping) or ``None``."""
     if g is None or hasattr(g, "finger_length"):
         return g

@@ -19,7 +19,11 @@ import os
 import socket
 import traceback as _tb
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
+
+#: An item a task is called with, and what the task returns.
+Item = TypeVar("Item")
+Result = TypeVar("Result")
 
 #: What a failed task can be; ``kind`` of :class:`TaskError`.
 TASK_ERROR_KINDS = ("error", "out_of_memory", "worker_died", "node_died")
@@ -34,7 +38,7 @@ class TaskError(RuntimeError):
     traceback : the remote traceback (``kind == "error"``), else ``""``.
     """
 
-    def __init__(self, message: str, *, item: Any = None, kind: str = "error", where: Mapping[str, Any] | None = None,
+    def __init__(self, message: str, *, item: object = None, kind: str = "error", where: Mapping[str, Any] | None = None,
                  traceback: str = "") -> None:
         if kind not in TASK_ERROR_KINDS:
             raise ValueError(f"TaskError kind must be one of {TASK_ERROR_KINDS}, got {kind!r}")
@@ -52,7 +56,7 @@ def describe_where(where: Mapping[str, Any]) -> str:
     return ("during " + ", ".join(parts)) if parts else ""
 
 
-def item_name(item: Any, limit: int = 120) -> str:
+def item_name(item: object, limit: int = 120) -> str:
     """How messages name an item: ``str(item)`` (a shard index, a cell id), cut to ``limit`` characters."""
     name = str(item)
     return name if len(name) <= limit else name[: limit - 1] + "…"
@@ -71,7 +75,7 @@ def worker_info() -> dict[str, Any]:
     return dict(_worker) if _worker else {"executor": "serial", "host": socket.gethostname(), "pid": os.getpid()}
 
 
-def note(**fields: Any) -> None:
+def note(**fields: object) -> None:
     """Record what the current task is doing (``note(scene=3, stage="render")``); cheap, never raises.
 
     The executor keeps the last note of every running task outside the task's process, so a failure report
@@ -102,8 +106,8 @@ def _enter_task(worker: Mapping[str, Any] | None, sink: Callable[[dict[str, Any]
 class Executor(Protocol):
     workers: int
 
-    def map(self, fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-            label: str = "task") -> Iterator[tuple[Any, Any]]:
+    def map(self, fn: Callable[..., Result], items: Sequence[Item], *args: object,
+            label: str = "task") -> Iterator[tuple[Item, Result | TaskError]]:
         """Call ``fn(item, *args)`` for every item; yield ``(item, result)`` in completion order.
         A failing call yields ``(item, TaskError)`` instead of raising, so other items go on. ``label`` names an
         item in messages (``"shard"``, ``"cell"``)."""
@@ -117,8 +121,8 @@ class SerialExecutor:
 
     workers = 1
 
-    def map(self, fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-            label: str = "task") -> Iterator[tuple[Any, Any]]:
+    def map(self, fn: Callable[..., Result], items: Sequence[Item], *args: object,
+            label: str = "task") -> Iterator[tuple[Item, Result | TaskError]]:
         for item in items:
             _enter_task(None, None)
             try:

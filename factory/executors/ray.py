@@ -28,9 +28,10 @@ import os
 import socket
 import uuid
 from collections.abc import Callable, Iterator, Sequence
+from types import ModuleType
 from typing import Any
 
-from graspfactory.factory.executors.base import TaskError, _enter_task, describe_where, item_name
+from graspfactory.factory.executors.base import Item, Result, TaskError, _enter_task, describe_where, item_name
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +47,7 @@ class ClusterUnavailableError(ConnectionError):
     """``--address`` names no live Ray cluster (none started, stopped, or a stale address file)."""
 
 
-def _ray() -> Any:
+def _ray() -> ModuleType:
     try:
         import ray
     except ImportError as e:  # pragma: no cover - ray is a dependency, but keep the message useful
@@ -99,7 +100,7 @@ def resolve_address(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> str:
     return address
 
 
-def _run_task(fn: Callable[..., Any], item: Any, kv_key: str, *args: Any) -> Any:
+def _run_task(fn: Callable[..., Result], item: Item, kv_key: str, *args: object) -> Result:
     """Runs in the Ray worker: describe the worker, route :func:`note` to the cluster's KV store, call ``fn``."""
     import ray
     from ray.experimental import internal_kv
@@ -164,7 +165,7 @@ class RayExecutor:
         return [{"node": n["NodeID"], "ip": n.get("NodeManagerAddress"), "cpus": n.get("Resources", {}).get("CPU", 0)}
                 for n in _ray().nodes() if n.get("Alive")]
 
-    def activity(self, item: Any) -> dict[str, Any]:
+    def activity(self, item: object) -> dict[str, Any]:
         """What the task of ``item`` last noted in this run (node, pid, scene, stage …); ``{}`` before it started."""
         from ray.experimental import internal_kv
         raw = internal_kv._internal_kv_get(self._key(item), namespace=_KV_NAMESPACE)
@@ -183,7 +184,7 @@ class RayExecutor:
                 out[self._names.get(key, key[len(prefix):])] = json.loads(raw)
         return out
 
-    def _key(self, item: Any) -> str:
+    def _key(self, item: object) -> str:
         """The key-value key of ``item``'s notes: its name when short, else a digest of it (a long repr, such as
         a dataclass holding a whole spec, must not become a key)."""
         name = str(item)
@@ -193,8 +194,8 @@ class RayExecutor:
         self._names[key] = name[:120]
         return key
 
-    def map(self, fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-            label: str = "task") -> Iterator[tuple[Any, Any]]:
+    def map(self, fn: Callable[..., Result], items: Sequence[Item], *args: object,
+            label: str = "task") -> Iterator[tuple[Item, Result | TaskError]]:
         ray = _ray()
         remote = ray.remote(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False,
                             scheduling_strategy="SPREAD")(_run_task)
@@ -219,14 +220,14 @@ class RayExecutor:
             for ref in pending:  # the caller stopped early: do not leave tasks running
                 ray.cancel(ref, force=True)
 
-    def _forget(self, item: Any) -> None:
+    def _forget(self, item: object) -> None:
         from ray.experimental import internal_kv
         try:
             internal_kv._internal_kv_del(self._key(item), namespace=_KV_NAMESPACE)
         except Exception:  # noqa: BLE001 - best effort
             pass
 
-    def _task_error(self, e: BaseException, item: Any, label: str) -> TaskError:
+    def _task_error(self, e: BaseException, item: object, label: str) -> TaskError:
         ex = _ray().exceptions
         try:
             where = self.activity(item)

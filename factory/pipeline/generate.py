@@ -10,11 +10,25 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from graspfactory.factory.assets import ObjectLibrary, build_library
+from graspfactory.factory.assets.library import HullJob, run_hull_job
+from graspfactory.factory.core.payloads import FailureRecord
 from graspfactory.factory.core.provenance import provenance
-from graspfactory.factory.executors import Executor, ShardTaskError, make_executor
-from graspfactory.factory.pipeline.stages import run_shard
+from graspfactory.factory.core.rng import scene_rng
+from graspfactory.factory.executors import Executor, ShardTaskError, describe_where, make_executor
+from graspfactory.factory.executors.base import note
+from graspfactory.factory.pipeline.stages import run_shard, sample_assets
+from graspfactory.factory.store import create_dataset
+from graspfactory.factory.store.library import library_difference, read_library
+from graspfactory.factory.store.urls import Location
+from graspfactory.factory.store.writer import DatasetMismatchError, DatasetWriter, check_growth, is_dataset
+
+if TYPE_CHECKING:
+    from tqdm.std import tqdm as ProgressBar
+
+    from graspfactory.factory.spec.schema import SceneSpec
 
 log = logging.getLogger(__name__)
 
@@ -54,22 +68,18 @@ class GenerateResult:
         return dataclasses.asdict(self)
 
 
-def build_object_library(spec: Any, *, lazy: bool = False) -> Any:
+def build_object_library(spec: SceneSpec, *, lazy: bool = False) -> ObjectLibrary:
     """The spec's object library (``factory.assets.build_library``; hulls cached on disk). ``lazy``: CoACD
     decompositions are deferred (see :func:`decompose_used`)."""
-    from graspfactory.factory.assets import build_library
     base = pathlib.Path(spec.source_file).resolve().parent if getattr(spec, "source_file", None) else pathlib.Path.cwd()
     if getattr(spec, "asset_root", None):
         base = pathlib.Path(spec.asset_root)
     return build_library(spec.objects, base_dir=base, cache_dir=spec.objects.cache_dir, lazy=lazy)
 
 
-def planned_assets(spec: Any, library: Any, scenes: range) -> list[int]:
+def planned_assets(spec: SceneSpec, library: ObjectLibrary, scenes: range) -> list[int]:
     """Base-asset indices the planned scenes use: scene i draws its objects first from
     ``scene_rng(seed, i, "scene")`` (:func:`stages.sample_assets`), so this replays exactly those draws."""
-    from graspfactory.factory.core.rng import scene_rng
-    from graspfactory.factory.pipeline.stages import sample_assets
-
     ids = {a.asset_id: k for k, a in enumerate(library.assets)}
     used: set[int] = set()
     for i in scenes:
@@ -77,15 +87,12 @@ def planned_assets(spec: Any, library: Any, scenes: range) -> list[int]:
     return sorted(used)
 
 
-def _hull_task(key: str, jobs: dict[str, Any]) -> list:
-    from graspfactory.factory.assets.library import run_hull_job
-    from graspfactory.factory.executors.base import note
-
+def _hull_task(key: str, jobs: dict[str, HullJob]) -> list:
     note(stage="decompose", mesh=key[:12])
     return run_hull_job(jobs[key])
 
 
-def decompose_used(spec: Any, library: Any, ex: Executor, *, progress: bool = True) -> Any:
+def decompose_used(spec: SceneSpec, library: ObjectLibrary, ex: Executor, *, progress: bool = True) -> ObjectLibrary:
     """Decompose (CoACD) only the library meshes the planned ``spec.scenes`` use and the cache lacks, on the
     executor's workers in parallel, with a progress bar (meshes done, ETA); returns the library with those hulls
     filled in and nothing left deferred. A no-op for libraries that defer nothing."""
@@ -119,19 +126,15 @@ def decompose_used(spec: Any, library: Any, ex: Executor, *, progress: bool = Tr
     return dataclasses.replace(lib, deferred={})  # unused meshes stay undecomposed; nothing heavy is shipped
 
 
-def reuse_stored_hulls(out: str, spec: Any, library: Any) -> Any:
+def reuse_stored_hulls(out: str, spec: SceneSpec, library: ObjectLibrary) -> ObjectLibrary:
     """When ``out`` holds a dataset of this spec (a resume or a grown run), fill the library's deferred assets
     with the hulls the dataset already stores, so only meshes it has none for are decomposed, and scenes of a
     grown dataset use exactly the hulls its library holds (not a cache's, which may be cold or another
     machine's). Refuses (``DatasetMismatchError``) a stored library of another identity before any CoACD."""
-    from graspfactory.factory.store.library import library_difference, read_library
-    from graspfactory.factory.store.urls import Location
-    from graspfactory.factory.store.writer import DatasetMismatchError, _is_dataset
-
     if not getattr(library, "deferred", None):
         return library
     loc = Location.from_url(out)
-    attrs = _is_dataset(loc)
+    attrs = is_dataset(loc)
     if attrs is None or attrs.get("spec_hash") != spec.content_hash():
         return library
     stored = read_library(loc).assets
@@ -142,12 +145,9 @@ def reuse_stored_hulls(out: str, spec: Any, library: Any) -> Any:
     return library.with_known_hulls({a.asset_id: a.hulls for a in stored if a.hulls})
 
 
-def _record_shard_failure(writer: Any, spec: Any, shard_index: int, err: ShardTaskError) -> None:
+def _record_shard_failure(writer: DatasetWriter, spec: SceneSpec, shard_index: int, err: ShardTaskError) -> None:
     """Put a shard that could not be written into the dataset's failure log (one record per planned scene: the
     stage the worker was in — ``write`` for the store —, the reason and the worker's traceback)."""
-    from graspfactory.factory.core.payloads import FailureRecord
-    from graspfactory.factory.executors import describe_where
-
     where = dict(getattr(err, "where", {}) or {})
     stage = str(where.get("stage") or "write")
     reason = f"{getattr(err, 'kind', 'error')}: {err}"[:500]
@@ -163,12 +163,12 @@ def _record_shard_failure(writer: Any, spec: Any, shard_index: int, err: ShardTa
                     type(e).__name__, e)
 
 
-def _shard_task(shard_index: int, writer: Any, spec: Any, library: Any) -> dict[str, Any]:
+def _shard_task(shard_index: int, writer: DatasetWriter, spec: SceneSpec, library: ObjectLibrary) -> dict[str, Any]:
     return run_shard(writer, spec, library, shard_index)
 
 
-def generate(spec: Any, out: str, *, workers: int = 1, address: str | None = None, overwrite: bool = False,
-             progress: bool = True, executor: Executor | None = None, library: Any = None,
+def generate(spec: SceneSpec, out: str, *, workers: int = 1, address: str | None = None, overwrite: bool = False,
+             progress: bool = True, executor: Executor | None = None, library: ObjectLibrary | None = None,
              command: list[str] | None = None, on_shard: Callable[[dict[str, Any]], None] | None = None,
              ray_options: dict[str, Any] | None = None) -> GenerateResult:
     """Generate ``spec.scenes`` scenes into the dataset at ``out`` (path or fsspec URL).
@@ -194,11 +194,9 @@ def generate(spec: Any, out: str, *, workers: int = 1, address: str | None = Non
             ex.close()
 
 
-def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: bool, library: Any,
+def _generate(spec: SceneSpec, out: str, ex: Executor, *, overwrite: bool, progress: bool, library: ObjectLibrary | None,
               command: list[str] | None, on_shard: Callable[[dict[str, Any]], None] | None,
               t_start: float) -> GenerateResult:
-    from graspfactory.factory.store import create_dataset
-
     t0 = time.perf_counter()
     lib = library if library is not None else build_object_library(spec, lazy=True)
     if not overwrite:
@@ -266,12 +264,9 @@ def _generate(spec: Any, out: str, ex: Executor, *, overwrite: bool, progress: b
         redraws_by_stage=dict(sorted(redraw_stage.items())), redraws_by_object=dict(sorted(redraw_object.items())))
 
 
-def _check_output(spec: Any, out: str, overwrite: bool) -> None:
-    from graspfactory.factory.store.urls import Location
-    from graspfactory.factory.store.writer import DatasetMismatchError, _is_dataset, check_growth
-
+def _check_output(spec: SceneSpec, out: str, overwrite: bool) -> None:
     loc = Location.from_url(out)
-    attrs = _is_dataset(loc)
+    attrs = is_dataset(loc)
     if attrs is not None and not overwrite and attrs.get("spec_hash") == spec.content_hash():
         check_growth(out, attrs, int(spec.scenes))
     if attrs is not None and not overwrite and attrs.get("spec_hash") != spec.content_hash():
@@ -282,7 +277,7 @@ def _check_output(spec: Any, out: str, overwrite: bool) -> None:
         raise DatasetMismatchError(f"{out} exists and is not a graspfactory dataset; choose an empty or new location")
 
 
-def _progress(total: int, enabled: bool, skipped: int) -> Any:
+def _progress(total: int, enabled: bool, skipped: int) -> ProgressBar:
     from tqdm.auto import tqdm
     return tqdm(total=total, unit="scene", desc="generate" + (f" (resumed, {skipped} shards done)" if skipped else ""),
                 disable=not enabled, dynamic_ncols=True, smoothing=0.1)

@@ -12,11 +12,18 @@ import logging
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from graspfactory.factory.core.payloads import FailureRecord, ObjectAsset, SceneRecord
 from graspfactory.factory.core.rng import scene_rng
 from graspfactory.factory.executors.base import note, worker_info
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from graspfactory.factory.assets.library import AssetIndex
+    from graspfactory.factory.spec.schema import SceneSpec
+    from graspfactory.factory.store.writer import DatasetWriter
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +46,7 @@ def short_traceback(error: BaseException, limit: int = 6) -> str:
     return text if len(text) <= TRACEBACK_CHARS else "…" + text[-TRACEBACK_CHARS:]
 
 
-def sample_assets(spec: Any, library: Any, rng: Any) -> tuple[ObjectAsset, ...]:
+def sample_assets(spec: SceneSpec, library: AssetIndex, rng: np.random.Generator) -> tuple[ObjectAsset, ...]:
     """The scene's objects: count from ``objects.count`` (at most the layout's ``max_objects``), then scaled
     instances from the library."""
     o = spec.objects
@@ -49,7 +56,7 @@ def sample_assets(spec: Any, library: Any, rng: Any) -> tuple[ObjectAsset, ...]:
     return tuple(library.sample(rng, count, o.size, o.density, o.friction, scale_dist=o.scale))
 
 
-def run_scene(spec: Any, library: Any, index: int, spec_hash: str,
+def run_scene(spec: SceneSpec, library: AssetIndex, index: int, spec_hash: str,
               timings: dict[str, float] | None = None) -> SceneRecord:
     """Generate scene ``index``. Raises :class:`StageFailure` naming the stage that failed.
 
@@ -87,7 +94,7 @@ def run_scene(spec: Any, library: Any, index: int, spec_hash: str,
     return record
 
 
-def run_shard(writer: Any, spec: Any, library: Any, shard_index: int, *, scene_fn: Callable[..., SceneRecord] | None = None,
+def run_shard(writer: DatasetWriter, spec: SceneSpec, library: AssetIndex, shard_index: int, *, scene_fn: Callable[..., SceneRecord] | None = None,
               scene_indices: Sequence[int] | None = None) -> dict[str, Any]:
     """Generate and commit one shard; returns its manifest entry (with ``timings``, ``failures``).
 

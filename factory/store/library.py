@@ -14,20 +14,29 @@ killed run never leaves a half library, and an interrupted batch is removed on t
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from graspfactory.factory.assets.decompose import Hull
 from graspfactory.factory.assets.library import AssetIndex, ObjectLibrary
 from graspfactory.factory.assets.mesh import mesh_hash as content_hash
+from graspfactory.factory.core.distributions import Distribution
 from graspfactory.factory.core.payloads import ObjectAsset
 from graspfactory.factory.store import schema as S
 from graspfactory.factory.store.urls import Location
+
+#: What the store accepts as a dataset's object library: an ObjectLibrary, a StoredLibrary (any
+#: :class:`AssetIndex`), a plain sequence of assets, or None (no library).
+LibraryInput = AssetIndex | Sequence[ObjectAsset] | None
+#: ``write_group(url, arrays, attrs, array_specs)`` of :mod:`factory.store.writer` (one Zarr group).
+GroupWriter = Callable[[str, Mapping[str, np.ndarray], Mapping[str, Any], Mapping[str, S.ArraySpec]], None]
 
 #: Folder of appended hull batches (Zarr groups) and their commit markers.
 HULLS_DIR = "library_hulls"
@@ -100,12 +109,12 @@ class StoredLibrary(AssetIndex):
     assets: tuple[ObjectAsset, ...]
     rejected: tuple[tuple[str, str, str], ...] = ()
 
-    def to_object_library(self) -> Any:
+    def to_object_library(self) -> ObjectLibrary:
         """The same assets as a ``factory.assets.ObjectLibrary`` (for regenerating scenes)."""
         return ObjectLibrary(self.assets, self.rejected)
 
-    def sample(self, rng: np.random.Generator, count: int, size_dist: Any, density_dist: Any, friction_dist: Any,
-               scale_dist: Any = None) -> tuple[ObjectAsset, ...]:
+    def sample(self, rng: np.random.Generator, count: int, size_dist: Distribution | None, density_dist: Distribution,
+               friction_dist: Distribution, scale_dist: Distribution | None = None) -> tuple[ObjectAsset, ...]:
         """Scaled instances drawn exactly as the pipeline draws them (``ObjectLibrary.sample``)."""
         return self.to_object_library().sample(rng, count, size_dist, density_dist, friction_dist, scale_dist=scale_dist)
 
@@ -133,7 +142,7 @@ class StoredLibrary(AssetIndex):
                            split=base.split)
 
 
-def library_parts(library: Any) -> tuple[tuple[ObjectAsset, ...], tuple[tuple[str, str, str], ...]]:
+def library_parts(library: LibraryInput) -> tuple[tuple[ObjectAsset, ...], tuple[tuple[str, str, str], ...]]:
     """Accept an ObjectLibrary(-like) object, a StoredLibrary or a plain sequence of assets."""
     if library is None:
         return (), ()
@@ -221,8 +230,7 @@ def read_library(loc: Location) -> StoredLibrary:
     return StoredLibrary(tuple(assets), rejected)  # type: ignore[arg-type]
 
 
-def _with_hulls(a: ObjectAsset, hulls: Any) -> ObjectAsset:
-    import dataclasses
+def _with_hulls(a: ObjectAsset, hulls: Iterable[Hull]) -> ObjectAsset:
     return dataclasses.replace(a, hulls=tuple(hulls))
 
 
@@ -236,7 +244,7 @@ def remove_uncommitted_hull_batches(loc: Location) -> list[str]:
 
 
 def append_hulls(loc: Location, stored: Sequence[ObjectAsset], new: Sequence[ObjectAsset], *,
-                 write_group: Any) -> str | None:
+                 write_group: GroupWriter) -> str | None:
     """Append, as one committed hull batch, the hulls of ``new`` (same identity as ``stored``) for the assets
     the stored library holds without hulls. Returns the batch name, or ``None`` when nothing was missing.
 

@@ -30,7 +30,7 @@ from fsspec.implementations.local import LocalFileSystem
 class Location:
     """A file system and a root path on it."""
 
-    fs: Any
+    fs: fsspec.AbstractFileSystem
     root: str
 
     @classmethod

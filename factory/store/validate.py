@@ -11,12 +11,17 @@ A shard whose chunks cannot be read or decoded is reported with the array and th
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from graspfactory.factory.store import schema as S
-from graspfactory.factory.store.library import HULLS_DIR, committed_hull_batches
+from graspfactory.factory.store.library import HULLS_DIR, StoredLibrary, committed_hull_batches
+
+if TYPE_CHECKING:
+    import zarr
+
+    from graspfactory.factory.store.reader import Dataset, ShardReader
 
 
 def validate(url: str, *, values: bool = True) -> list[str]:
@@ -74,7 +79,7 @@ def validate(url: str, *, values: bool = True) -> list[str]:
     return problems
 
 
-def _check_entry(ds: Any, e: dict[str, Any]) -> list[str]:
+def _check_entry(ds: Dataset, e: dict[str, Any]) -> list[str]:
     out = []
     if e.get("spec_hash") != ds.spec_hash:
         out.append(f"spec hash {str(e.get('spec_hash'))[:12]} differs from the dataset's {ds.spec_hash[:12]}")
@@ -90,7 +95,7 @@ def _check_entry(ds: Any, e: dict[str, Any]) -> list[str]:
     return out
 
 
-def _check_library(lib: Any) -> list[str]:
+def _check_library(lib: StoredLibrary) -> list[str]:
     out = []
     ids = [a.asset_id for a in lib.assets]
     if len(set(ids)) != len(ids):
@@ -116,7 +121,7 @@ def _check_offsets(path: str, off: np.ndarray, n_scenes: int, n_rows: int) -> li
     return out
 
 
-def _check_shard(ds: Any, k: int, n_assets: int | None, values: bool) -> list[str]:
+def _check_shard(ds: Dataset, k: int, n_assets: int | None, values: bool) -> list[str]:
     sh = ds.shard(k)
     g = sh.group
     present = set(_all_array_paths(g))
@@ -153,7 +158,7 @@ def _check_shard(ds: Any, k: int, n_assets: int | None, values: bool) -> list[st
     return _check_values(g, arrays, sh, n_assets)
 
 
-def _all_array_paths(g: Any) -> list[str]:
+def _all_array_paths(g: zarr.Group) -> list[str]:
     out = []
     for name, member in g.members(max_depth=None):
         if hasattr(member, "dtype"):
@@ -172,7 +177,7 @@ def _rigid(T: np.ndarray) -> bool:
     return bool(ok_rot and ok_last and np.all(np.linalg.det(R) > 0))
 
 
-def _check_values(g: Any, arrays: dict[str, Any], sh: Any, n_assets: int | None) -> list[str]:
+def _check_values(g: zarr.Group, arrays: dict[str, Any], sh: ShardReader, n_assets: int | None) -> list[str]:
     out: list[str] = []
 
     def load(p: str) -> np.ndarray:

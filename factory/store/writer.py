@@ -18,6 +18,7 @@ Protocol (see ``factory/store/urls.py`` and ``docs/DATASET.md``):
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import hashlib
 import json
@@ -29,7 +30,7 @@ import time
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from graspfactory.factory.core.payloads import FailureRecord, SceneRecord
 from graspfactory.factory.store import schema as S
 from graspfactory.factory.store.codec import encode_shard
 from graspfactory.factory.store.library import (
+    LibraryInput,
     append_hulls,
     encode_library,
     library_difference,
@@ -313,14 +315,22 @@ def read_failed_shards(loc: Location, committed: Iterable[int] = ()) -> list[dic
 
 # ---------------------------------------------------------------------------------------------- create
 
-def _spec_parts(spec: Any) -> tuple[dict[str, Any], str]:
+class HashedSpec(Protocol):
+    """What the store needs of a spec (a ``factory.spec.SceneSpec``): its dict and its content hash."""
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+    def content_hash(self) -> str: ...
+
+
+def _spec_parts(spec: HashedSpec | Mapping[str, Any]) -> tuple[dict[str, Any], str]:
     if isinstance(spec, Mapping):
         d = dict(spec)
         return d, spec_dict_hash(d)
     return spec.to_dict(), str(spec.content_hash())
 
 
-def _is_dataset(loc: Location) -> dict[str, Any] | None:
+def is_dataset(loc: Location) -> dict[str, Any] | None:
     if not loc.exists("zarr.json"):
         return None
     try:
@@ -334,15 +344,15 @@ def _is_dataset(loc: Location) -> dict[str, Any] | None:
 def read_root_attrs(url: str) -> dict[str, Any]:
     """The ``graspfactory`` root attributes of a dataset; :class:`StoreError` when it is not one."""
     loc = Location.from_url(url)
-    attrs = _is_dataset(loc)
+    attrs = is_dataset(loc)
     if attrs is None:
         what = "does not exist" if not loc.exists() else "is not a graspfactory dataset (no root attributes)"
         raise StoreError(f"{url}: {what}")
     return attrs
 
 
-def create_dataset(url: str, *, spec: Any, provenance: Mapping[str, Any] | None = None, overwrite: bool = False,
-                   library: Any = None, num_scenes: int | None = None, shard_size: int | None = None) -> DatasetWriter:
+def create_dataset(url: str, *, spec: HashedSpec | Mapping[str, Any], provenance: Mapping[str, Any] | None = None, overwrite: bool = False,
+                   library: LibraryInput = None, num_scenes: int | None = None, shard_size: int | None = None) -> DatasetWriter:
     """Create (or resume) a dataset at ``url``.
 
     spec : a SceneSpec (``to_dict()``, ``content_hash()``, ``scenes``, ``shard_size``, ``seed``, ``name``) or a
@@ -357,7 +367,7 @@ def create_dataset(url: str, *, spec: Any, provenance: Mapping[str, Any] | None 
     """
     spec_dict, spec_hash = _spec_parts(spec)
     loc = Location.from_url(url)
-    existing = _is_dataset(loc)
+    existing = is_dataset(loc)
     if existing is not None and (overwrite or existing.get("spec_hash") != spec_hash):
         if not overwrite:
             raise DatasetMismatchError(
@@ -413,11 +423,10 @@ def create_dataset(url: str, *, spec: Any, provenance: Mapping[str, Any] | None 
 
 
 def write_records(url: str, records: Sequence[SceneRecord], *, spec_dict: Mapping[str, Any],
-                  provenance: Mapping[str, Any] | None = None, library_assets: Any = (), overwrite: bool = False,
+                  provenance: Mapping[str, Any] | None = None, library_assets: LibraryInput = (), overwrite: bool = False,
                   shard_size: int = 100, failures: Sequence[FailureRecord] = ()) -> DatasetWriter:
     """Write a whole dataset from records in memory (converters). Records are renumbered by position
     when their indices are not 0..N-1, and given the spec dict's hash."""
-    import dataclasses
     spec_hash = spec_dict_hash(spec_dict)
     recs = [dataclasses.replace(r, index=i, spec_hash=spec_hash) if (r.index != i or r.spec_hash != spec_hash) else r
             for i, r in enumerate(records)]
