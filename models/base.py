@@ -15,10 +15,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from graspfactory.factory.core.arrays import F32, F64
 from graspfactory.factory.core.payloads import PointCloud, SceneRecord, TSDFGrid
 from graspfactory.factory.core.registry import Registry
 from graspfactory.factory.core.tables import ColumnTable, column
-from graspfactory.factory.core.arrays import F32, F64
 
 
 class InputKind(str, enum.Enum):
