@@ -189,7 +189,7 @@ def settle_after(state: SceneState, T_world_obj: np.ndarray, keep: np.ndarray, s
     Speed guard: a body faster than ``settle_spec.max_speed`` (default: twice the free fall from the top of the
     scene to the workspace floor) raises ``SimulationBlowUp`` (stage ``clutter.settle``); the round is re-drawn."""
     from graspfactory.factory.scene import scene_model_from_state
-    from graspfactory.factory.scene.common import bounding_radius
+    from graspfactory.factory.scene.workspace import bounding_radius
     from graspfactory.factory.scene.mjcf import body_poses
     from graspfactory.factory.scene.settle import SimulationBlowUp, outside_workspace, scene_speed_bound, settle
 

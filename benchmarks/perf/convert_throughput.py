@@ -44,7 +44,7 @@ def make_graspnet(root: Path, *, scenes: int, views: int, objects: int, points: 
     import scipy.io
     from PIL import Image
 
-    from graspfactory.factory.converters._common import write_ply
+    from graspfactory.factory.converters.meshes import write_ply
     from graspfactory.factory.converters.graspnet import write_annotation_xml
 
     for oid in range(objects):
@@ -98,8 +98,8 @@ def make_graspnet(root: Path, *, scenes: int, views: int, objects: int, points: 
 def make_acronym(root: Path, *, objects: int, grasps: int, rng: np.random.Generator) -> None:
     import h5py
 
-    from graspfactory.factory.converters import frames
-    from graspfactory.factory.converters._common import write_obj
+    from graspfactory.factory.converters import dataset_frames as frames
+    from graspfactory.factory.converters.meshes import write_obj
     from graspfactory.factory.core.frames import frame_from_axes
 
     for i in range(objects):
@@ -141,7 +141,7 @@ def make_vgn(root: Path, *, scenes: int, grasps: int, rng: np.random.Generator) 
 
 
 def make_cgn(root: Path, *, scenes: int, objects: int, grasps: int, rng: np.random.Generator) -> None:
-    from graspfactory.factory.converters._common import write_obj
+    from graspfactory.factory.converters.meshes import write_obj
 
     for i in range(objects):
         v, f = _box((0.05, 0.04 + 0.004 * i, 0.06))

@@ -10,7 +10,7 @@ trained on graspfactory labels, so it predicts **the project grasp frame directl
 +x closing, origin at the grasp centre) and needs no conversion. The parallel-jaw symmetry is a
 180° turn about the approach axis z in both frames; the symmetric target quaternion is
 ``q ⊗ (0, 0, 1, 0)`` (= ``R @ FLIP_Z`` of ``labelers.grasp``). Grasps read from VGN/GIGA data by
-``factory.converters`` are already in our frame; ``factory.converters.frames.ours_to_vgn`` maps
+``factory.converters`` are already in our frame; ``factory.converters.dataset_frames.ours_to_vgn`` maps
 predictions back to VGN's TCP convention.
 
 Where grasp centres may be (issue 30). Our grasp centre lies between the pads, usually inside the object's extent;

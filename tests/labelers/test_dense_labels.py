@@ -48,7 +48,7 @@ def _level(mu: float) -> float:
 
 
 def test_views_are_graspnets_fibonacci_lattice_and_frames_its_view_matrix():
-    from graspfactory.factory.converters import frames
+    from graspfactory.factory.converters import dataset_frames as frames
 
     V, A = 300, 12
     i = np.arange(V)

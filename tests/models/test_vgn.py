@@ -146,7 +146,7 @@ def test_overfits_one_batch_and_predicts(box_record, overfit, between_fingers):
 
 
 def test_our_symmetry_is_vgns_symmetry_in_its_frame():
-    frames = pytest.importorskip("graspfactory.factory.converters.frames")
+    frames = pytest.importorskip("graspfactory.factory.converters.dataset_frames")
     rng = np.random.default_rng(1)
     q = rng.normal(size=(10, 4))
     T = np.tile(np.eye(4), (10, 1, 1))
