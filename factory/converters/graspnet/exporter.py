@@ -131,6 +131,17 @@ def model_surface(vertices: np.ndarray, faces: np.ndarray, edge: float = MODEL_E
     return surface(vertices, faces, edge)
 
 
+def write_dense_cloud(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """SuctionNet's ``dense_point_clouds/III.npz`` of one model: ``points`` (N, 3) float32 m and ``normals`` (N, 3)
+    float32, model frame, the area-uniform surface samples (:func:`labelers.suctionnet_rule.dense_cloud`) that
+    suctionnetAPI scores seal and wrench on and ``suction_ap`` judges with (SuctionNet's own: 0.2 mm Poisson disk)."""
+    from graspfactory.labelers.suctionnet_rule import dense_cloud
+
+    pts, nrm = dense_cloud(vertices, faces)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, points=pts, normals=nrm)
+
+
 def _graspnet_rule_rows(state: SceneState, Tg: np.ndarray, gw: np.ndarray, gk: GraspTable, depth: float
                         ) -> tuple[np.ndarray, np.ndarray, GraspTable, np.ndarray, int]:
     """The exported rows that GraspNet's rule calls right, with its μ: (Tg, gw, grasps, μ (M,), rejected count)."""
@@ -152,7 +163,7 @@ def export_graspnet(records: Iterable[SceneRecord], out_dir: Path, *, camera: st
                     fit_width: bool = True, dense_labels: bool = False, dense_config: DenseConfig | None = None,
                     progress: bool = True, graspnet_rule: bool = True) -> dict[str, int]:
     """Write a graspnetAPI-shaped root: models, scene folders per record (scene id = record index), and per view
-    ``grasps/scene_XXXX/<camera>/AAAA.npy`` (N, 17) and ``suction/scene_XXXX/<camera>/suction/AAAA.npz``.
+    ``grasps/scene_XXXX/<camera>/AAAA.npy`` (N, 17) and ``suction/scene_XXXX/<camera>/suction/AAAA.npz``; per model ``models/III/nontextured.ply`` and SuctionNet's ``dense_point_clouds/III.npz``.
 
     Object ids: the dataset's unique assets in order of first appearance (``models/graspfactory_ids.json``
     maps id → asset_id); models are written in our object frame as dense surfaces (edges <= ``MODEL_EDGE``:
@@ -281,6 +292,7 @@ class _SceneExporter:
                 self.dense[i] = dv
                 if new:
                     write_ply(self.out_dir / "models" / f"{i:03d}" / "nontextured.ply", dv, df)
+                    write_dense_cloud(self.out_dir / "dense_point_clouds" / f"{i:03d}.npz", a.vertices, a.faces)
         return np.array(ids, np.int64)
 
     def _rows(self, st: SceneState, ids: np.ndarray, gk: GraspTable
