@@ -62,7 +62,13 @@ COLUMNS: tuple[tuple[str, str], ...] = (
 COLUMN_NAMES = tuple(c for c, _ in COLUMNS)
 #: Columns that identify a cell (the rest of a row is what the cell measured).
 CELL_KEYS = ("dataset", "model", "config", "seed", "evaluator")
-_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+def safe_name(name: str) -> str:
+    """``name`` as a file-system-safe name: every run of characters other than ``A-Z a-z 0-9 _ . -`` becomes one
+    ``-`` (what cell ids and raw table file names are made of)."""
+    return _UNSAFE.sub("-", str(name))
 
 
 class ResultsError(Exception):
@@ -72,7 +78,7 @@ class ResultsError(Exception):
 def cell_id(dataset: str, model: str, config: str, seed: int, evaluator: str) -> str:
     """A stable, file-system-safe id of a cell: ``<dataset>__<model>__<config>__s<seed>__<evaluator>``."""
     parts = [dataset, model, config, f"s{int(seed)}", evaluator]
-    return "__".join(_SAFE.sub("-", p) for p in parts)
+    return "__".join(safe_name(p) for p in parts)
 
 
 @dataclass(frozen=True)
@@ -209,7 +215,7 @@ class ResultsWriter:
         fs.pipe_file(posixpath.join(base, "rows.parquet"), _parquet_bytes(table))
         names = []
         for name, df in sorted((raw or {}).items()):
-            safe = _SAFE.sub("-", name)
+            safe = safe_name(name)
             fs.makedirs(posixpath.join(base, "raw"), exist_ok=True)
             fs.pipe_file(posixpath.join(base, "raw", f"{safe}.parquet"), _parquet_bytes(df.reset_index(drop=True)))
             names.append(safe)

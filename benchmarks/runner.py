@@ -1,15 +1,17 @@
 """The benchmark runner: a matrix → datasets (generated and cached) → trained checkpoints (cached) → cells.
 
-``run_matrix(matrix, out)`` does, in order:
+``run_matrix(matrix, out)`` does, in order (steps 2–4 are :func:`plan_data`, :func:`train_models` and
+:func:`score_cells`):
 
 1. opens the results directory (``benchmarks/results.py``): a new one is created, one of the same matrix hash
    is resumed (committed cells are skipped; an interrupted cell starts over), one of another matrix is
    refused unless ``overwrite``;
 2. makes the datasets the pending cells need (``benchmarks/datasets.py``: cached by spec hash, resumable);
 3. trains each learned model once per (model, config, overrides, steps, seed, training-data hash, device)
-   through the one trainer (``graspfactory.models.trainer.train``) into
-   ``<cache>/checkpoints/<model>-<key[:16]>/``; a finished run has ``done.json`` and is shared by every matrix
-   and cell that names the same key; an interrupted one resumes from its last checkpoint;
+   through the one trainer (``graspfactory.models.trainer.train``) into the checkpoint cache
+   (``benchmarks/checkpoints.py``: ``<cache>/checkpoints/<model>-<key[:16]>/``); a finished run has ``done.json``
+   and is shared by every matrix and cell that names the same key; an interrupted one resumes from its last
+   checkpoint;
 4. runs the cells on the executor (serial, Ray local, Ray cluster). Each cell builds its model, calls the
    evaluator and commits its rows, raw tables and provenance itself (``cell.json`` last), so a ``kill -9`` of
    the driver or a worker loses only the cells in flight. An exception in training or evaluation is a
@@ -29,7 +31,6 @@ parallel with a serial executor inside each.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import inspect
 import json
 import logging
@@ -44,110 +45,24 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import pandas as pd
-
+from graspfactory.benchmarks.checkpoints import (
+    TrainJob,
+    file_sha256,
+    run_training,
+    train_job,
+    train_metrics,
+    training_done,
+)
 from graspfactory.benchmarks.datasets import default_cache_dir, ensure_part, load_part_spec, part_url
 from graspfactory.benchmarks.device import device_info, device_label
 from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, EvalResult
 from graspfactory.benchmarks.matrix import CellPlan, DataPart, EvaluatorEntry, Matrix, ModelEntry
-from graspfactory.benchmarks.results import Cell, ResultsWriter, open_results
+from graspfactory.benchmarks.results import CELL_MARKER, Cell, ResultsWriter, open_results
 from graspfactory.factory.core.provenance import git_revision, package_versions
 from graspfactory.factory.core.rng import stream_rng, stream_seed
 from graspfactory.factory.executors import Executor, SerialExecutor, TaskError, make_executor, note, worker_info
 
 log = logging.getLogger(__name__)
-
-TRAIN_DONE = "done.json"
-
-
-# ---------------------------------------------------------------------------------------------- training
-
-
-@dataclass(frozen=True)
-class TrainJob:
-    """One training run: ``key`` (content hash of what determines the weights) and where it goes."""
-
-    key: str
-    model: str
-    config: str
-    overrides: tuple[tuple[str, Any], ...]
-    steps: int | None
-    seed: int
-    data_url: str
-    data_hash: str
-    device: str
-    threads: int
-    run_dir: str
-    #: show the trainer's step bar (step, loss, steps/s, data share, ETA); set when training runs in the driver
-    progress: bool = False
-
-    @property
-    def checkpoint(self) -> str:
-        return str(pathlib.Path(self.run_dir) / "checkpoints" / "last.pt")
-
-    def __str__(self) -> str:  # how executors name the job in notes and errors
-        return f"{self.model}-{self.key[:8]}"
-
-
-def train_key(m: ModelEntry, seed: int, data_hash: str, device: str) -> str:
-    """sha256 of (model, config, overrides, steps, seed, training-data spec hash, device)."""
-    d = {"model": m.model, "config": m.config, "overrides": [list(kv) for kv in m.overrides], "steps": m.steps,
-         "seed": int(seed), "data": data_hash, "device": device}
-    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
-
-
-def train_job(m: ModelEntry, seed: int, part: DataPart, cache: str, device: str, threads: int) -> TrainJob:
-    key = train_key(m, seed, part.key, device)
-    return TrainJob(key=key, model=m.model, config=m.config, overrides=m.overrides, steps=m.steps, seed=int(seed),
-                    data_url=part_url(part, cache), data_hash=part.key, device=device, threads=threads,
-                    run_dir=str(pathlib.Path(cache) / "checkpoints" / f"{m.model}-{key[:16]}"))
-
-
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def training_done(job: TrainJob) -> dict[str, Any] | None:
-    """The ``done.json`` of a finished run of ``job`` (None when it has not finished)."""
-    p = pathlib.Path(job.run_dir) / TRAIN_DONE
-    if not p.is_file() or not pathlib.Path(job.checkpoint).is_file():
-        return None
-    try:
-        d = json.loads(p.read_text())
-    except ValueError:
-        return None
-    return d if d.get("key") == job.key else None
-
-
-def run_training(job: TrainJob) -> dict[str, Any]:
-    """Train (or resume) ``job`` through the one trainer; write ``done.json`` (key, steps, checkpoint sha256)."""
-    import torch
-
-    from graspfactory.models.trainer import train
-
-    done = training_done(job)
-    if done is not None:
-        return done
-    torch.set_num_threads(job.threads)
-    note(stage="train", cell=f"{job.model}-{job.key[:8]}")
-    over = {k: v for k, v in job.overrides}
-    over.setdefault("train.seed", job.seed)
-    over.setdefault("train.device", job.device)
-    t0 = time.perf_counter()
-    res = train(job.model, job.data_url, job.run_dir, config=job.config, overrides=over, steps=job.steps,
-                progress=job.progress, leave=False)
-    d = {"key": job.key, "model": job.model, "config": job.config, "seed": job.seed, "steps": int(res.step),
-         "data_hash": job.data_hash, "checkpoint": job.checkpoint, "checkpoint_sha256": file_sha256(job.checkpoint),
-         "last_metrics": res.last_metrics, "train_s": time.perf_counter() - t0}
-    tmp = pathlib.Path(job.run_dir) / f".{TRAIN_DONE}.tmp-{os.getpid()}"
-    tmp.write_text(json.dumps(d, indent=2, sort_keys=True, default=str))
-    os.replace(tmp, pathlib.Path(job.run_dir) / TRAIN_DONE)
-    return d
-
 
 # ---------------------------------------------------------------------------------------------- cells
 
@@ -302,15 +217,6 @@ def run_cell(task: CellTask, executor: Executor | None = None) -> dict[str, Any]
     return {"cell": p.cell_id, "status": "ok", "error": "", "wall_s": c.wall_s}
 
 
-def train_metrics(run_dir: str) -> pd.DataFrame:
-    """The trainer's per-step metrics of the run that made a cell's checkpoint (``step``, ``loss``, the model's
-    loss terms, learning rate, timings), stored with the cell so reports can draw training curves."""
-    from graspfactory.models.trainer import read_metrics
-
-    df = read_metrics(run_dir)
-    return df if len(df.columns) else pd.DataFrame({"step": pd.Series(dtype="int64")})
-
-
 # ---------------------------------------------------------------------------------------------- the run
 
 
@@ -377,7 +283,6 @@ RERUN_KINDS = ("out_of_memory", "worker_died", "node_died")
 def machine_failures(writer: ResultsWriter, cids: set[str]) -> set[str]:
     """The committed cells among ``cids`` that failed because their worker or node died or ran out of memory
     (``provenance.error_kind`` in :data:`RERUN_KINDS`): a rerun runs them again."""
-    from graspfactory.benchmarks.results import CELL_MARKER
     out = set()
     for cid in cids:
         d = writer.loc.read_json("cells", cid, CELL_MARKER)
@@ -428,10 +333,41 @@ def run_matrix(matrix: Matrix, out: str, *, cache: str | os.PathLike[str] | None
 
 def _run_pending(matrix: Matrix, out: str, cache: str, pending: list[CellPlan], ex: Executor, progress: bool,
                  total: int, initial: int, on_cell: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
-    from tqdm.auto import tqdm
+    """The three steps of a run of the ``pending`` cells: plan their data, train their models, score them."""
+    data = plan_data(matrix, cache, pending, ex, progress)
+    training = train_models(matrix, cache, data, ex, progress)
+    tasks = cell_tasks(matrix, out, pending, data, training)
+    return score_cells(matrix.name, out, tasks, ex, progress, total, initial, on_cell)
 
-    mhash = matrix.content_hash()
-    # 1. datasets (test data of every pending cell; training data of the models to train)
+
+@dataclass(frozen=True)
+class DataPlan:
+    """Step 1's result: the datasets the pending cells need, made (or found in the cache).
+
+    need_train : (dataset, model label, seed) of every pending cell whose model is trained here.
+    urls : (dataset, "test" | "train") -> the dataset's url in the cache.
+    errors : (dataset, part) -> (error, traceback) of a part that could not be made.
+    specs : dataset -> the root scene spec of its test part.
+    """
+
+    need_train: set[tuple[str, str, int]]
+    urls: dict[tuple[str, str], str]
+    errors: dict[tuple[str, str], tuple[str, str]]
+    specs: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Training:
+    """Step 2's result: ``jobs`` (dataset, model label, seed) -> its training run; ``errors`` train key ->
+    (error, traceback) of the runs that failed."""
+
+    jobs: dict[tuple[str, str, int], TrainJob]
+    errors: dict[str, tuple[str, str]]
+
+
+def plan_data(matrix: Matrix, cache: str, pending: list[CellPlan], ex: Executor, progress: bool) -> DataPlan:
+    """Step 1, the datasets: the test data of every pending cell and the training data of the models to train,
+    generated (resumably, cached by spec hash) on ``ex``. A failure is recorded, never raised."""
     need_train = {(c.dataset, c.model, c.seed) for c in pending
                   if matrix.model(c.model).trainable and not matrix.model(c.model).checkpoint}
     parts: dict[tuple[str, str], DataPart] = {}
@@ -452,11 +388,18 @@ def _run_pending(matrix: Matrix, out: str, cache: str, pending: list[CellPlan], 
         except Exception as e:  # noqa: BLE001 - recorded on the cells that need it
             part_err[key] = _err(e)
             log.error("dataset %s (%s): %s", key[0], key[1], part_err[key][0])
-    # 2. training, once per key
+    return DataPlan(need_train, urls, part_err, specs)
+
+
+def train_models(matrix: Matrix, cache: str, data: DataPlan, ex: Executor, progress: bool) -> Training:
+    """Step 2, training: each learned model once per key (:mod:`benchmarks.checkpoints`), the runs not yet done on
+    ``ex``. A failed run is recorded, never raised."""
+    from tqdm.auto import tqdm
+
     jobs: dict[tuple[str, str, int], TrainJob] = {}
     train_err: dict[str, tuple[str, str]] = {}
-    for d, mlabel, seed in sorted(need_train):
-        if (d, "train") in part_err:
+    for d, mlabel, seed in sorted(data.need_train):
+        if (d, "train") in data.errors:
             continue
         jobs[(d, mlabel, seed)] = train_job(matrix.model(mlabel), seed, matrix.dataset(d).train, cache,
                                             matrix.device, matrix.threads)
@@ -473,40 +416,60 @@ def _run_pending(matrix: Matrix, out: str, cache: str, pending: list[CellPlan], 
             bar.update(1)
             bar.set_postfix_str(f"{job.model} seed {job.seed}", refresh=False)
         bar.close()
-    # 3. cells
+    return Training(jobs, train_err)
+
+
+def cell_tasks(matrix: Matrix, out: str, pending: list[CellPlan], data: DataPlan, training: Training
+               ) -> list[CellTask]:
+    """Step 3's tasks: one :class:`CellTask` per pending cell, carrying its dataset or training failure."""
+    mhash = matrix.content_hash()
     tasks = []
     for c in pending:
-        m = matrix.model(c.model)
-        job = jobs.get((c.dataset, c.model, c.seed))
-        err = part_err.get((c.dataset, "test"))
-        if err is None and (c.dataset, c.model, c.seed) in need_train:
-            err = part_err.get((c.dataset, "train"))
+        job = training.jobs.get((c.dataset, c.model, c.seed))
+        err = data.errors.get((c.dataset, "test"))
+        if err is None and (c.dataset, c.model, c.seed) in data.need_train:
+            err = data.errors.get((c.dataset, "train"))
         if err is not None:
             err = (f"dataset failed: {err[0]}", err[1])
-        elif job is not None and job.key in train_err:
-            err = (f"training failed: {train_err[job.key][0]}", train_err[job.key][1])
+        elif job is not None and job.key in training.errors:
+            err = (f"training failed: {training.errors[job.key][0]}", training.errors[job.key][1])
         tasks.append(CellTask(plan=c, out=out, matrix_name=matrix.name, matrix_hash=mhash,
-                              dataset_url=urls.get((c.dataset, "test"), ""),
+                              dataset_url=data.urls.get((c.dataset, "test"), ""),
                               dataset_hash=matrix.dataset(c.dataset).test.spec_hash,
-                              scene=matrix.dataset(c.dataset).scene, scene_spec=specs.get(c.dataset), model=m,
-                              evaluator=matrix.evaluator(c.evaluator), device=matrix.device,
-                              precision=matrix.precision, threads=matrix.threads, train=job,
+                              scene=matrix.dataset(c.dataset).scene, scene_spec=data.specs.get(c.dataset),
+                              model=matrix.model(c.model), evaluator=matrix.evaluator(c.evaluator),
+                              device=matrix.device, precision=matrix.precision, threads=matrix.threads, train=job,
                               evaluator_cls=EVALUATORS.get(c.evaluator),
                               setup_error=err[0] if err else "", setup_traceback=err[1] if err else ""))
-    results = []
-    bar = tqdm(total=total, initial=initial, desc=f"bench {matrix.name}", unit="cell", disable=not progress,
+    return tasks
+
+
+def _task_died(writer: ResultsWriter, task: CellTask, res: BaseException) -> dict[str, Any]:
+    """Commit the cell of a task that itself died (worker killed, out of memory) as failed; its result."""
+    error, tb = _err(res)
+    kind = res.kind if isinstance(res, TaskError) else "error"
+    prov = _plain({"error_kind": kind, "where": res.where}) if isinstance(res, TaskError) else {}
+    p = task.plan
+    writer.write_failed(Cell(cell_id=p.cell_id, dataset=p.dataset, model=p.model, config=p.config, seed=p.seed,
+                             evaluator=p.evaluator, status="failed", error=error, traceback=tb, provenance=prov))
+    return {"cell": p.cell_id, "status": "failed", "error": error, "kind": kind, "wall_s": 0.0}
+
+
+def score_cells(name: str, out: str, tasks: list[CellTask], ex: Executor, progress: bool, total: int, initial: int,
+                on_cell: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+    """Step 3, the cells: each task run and committed (:func:`run_cell`); in the driver, one after the other, when
+    ``ex`` is serial or has more workers than there are tasks (the executor then goes to the evaluators), else in
+    parallel on ``ex``. Returns each cell's ``{cell, status, error, wall_s}`` in completion order."""
+    from tqdm.auto import tqdm
+
+    results: list[dict[str, Any]] = []
+    bar = tqdm(total=total, initial=initial, desc=f"bench {name}", unit="cell", disable=not progress,
                dynamic_ncols=True)
     writer = ResultsWriter.open(out)
 
-    def record(task: CellTask, res: Any) -> None:
+    def record(task: CellTask, res: dict[str, Any] | BaseException) -> None:
         if isinstance(res, BaseException):  # the task itself died (worker killed, out of memory)
-            error, tb = _err(res)
-            kind = res.kind if isinstance(res, TaskError) else "error"
-            prov = _plain({"error_kind": kind, "where": res.where}) if isinstance(res, TaskError) else {}
-            writer.write_failed(Cell(cell_id=task.plan.cell_id, dataset=task.plan.dataset, model=task.plan.model,
-                                     config=task.plan.config, seed=task.plan.seed, evaluator=task.plan.evaluator,
-                                     status="failed", error=error, traceback=tb, provenance=prov))
-            res = {"cell": task.plan.cell_id, "status": "failed", "error": error, "kind": kind, "wall_s": 0.0}
+            res = _task_died(writer, task, res)
         results.append(res)
         bar.update(1)
         bar.set_postfix_str(f"{task.plan.cell_id} {res['status']}", refresh=True)
@@ -518,7 +481,7 @@ def _run_pending(matrix: Matrix, out: str, cache: str, pending: list[CellPlan], 
         for t in tasks:
             bar.set_postfix_str(f"{t.plan.cell_id} running", refresh=True)
             try:
-                res: Any = run_cell(t, ex if inside else None)
+                res: dict[str, Any] | BaseException = run_cell(t, ex if inside else None)
             except Exception as e:  # noqa: BLE001 - e.g. the results store itself failed: still recorded
                 res = e
             record(t, res)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.results import _SAFE, ResultSet
+from graspfactory.benchmarks.results import ResultSet, safe_name
 from graspfactory.factory.core.registry import Registry
 
 #: What a missing cell says when nothing explains it better.
@@ -235,16 +235,12 @@ def _parse_cell_id(cid: str, rs: ResultSet | None = None) -> dict[str, str]:
     return d
 
 
-def _safe(name: str) -> str:
-    return _SAFE.sub("-", str(name))
-
-
 def _known_names(rs: ResultSet, key: str) -> dict[str, str]:
     names = {str(x) for x in rs.table[key].unique()} | {str(getattr(c, key)) for c in rs.cells}
     m = rs.meta.get("matrix", {}).get(key + "s", {})
     names |= {str(x) for x in (m.keys() if isinstance(m, Mapping) else
                                (x.get("name") if isinstance(x, Mapping) else x for x in m)) if x is not None}
-    return {_safe(n): n for n in sorted(names)}
+    return {safe_name(n): n for n in sorted(names)}
 
 
 def _dataset_scenes(rs: ResultSet) -> dict[str, str]:
