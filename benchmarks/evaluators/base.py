@@ -15,14 +15,21 @@ and implements ``evaluate(ctx) -> EvalResult``. It never writes files: the runne
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 
 from graspfactory.factory.core.registry import Registry
+
+if TYPE_CHECKING:
+    from graspfactory.factory.core.payloads import SceneRecord
+    from graspfactory.factory.executors import Executor
+    from graspfactory.factory.spec.schema import SceneSpec
+    from graspfactory.factory.store import Dataset
+    from graspfactory.models.base import GraspModel
 
 
 class Output(str, enum.Enum):
@@ -59,25 +66,29 @@ class MetricValue:
 class EvalContext:
     """Everything an evaluator may use for one cell.
 
-    model : the trained model or baseline (``GraspModel``: ``predict(Observation) -> Predictions``).
-    model_name : its registry name.   dataset : the test-split ``Dataset`` (``graspfactory.factory.store``).
+    model : the trained model or baseline (``predict(Observation) -> Predictions``).
+    model_name : its registry name.
+    dataset : the test-split ``Dataset`` (``graspfactory.factory.store``), or any sequence of records (tests), or
+        ``None`` for evaluators that build their own scenes.
     scene_spec : the root ``SceneSpec`` the dataset was made from (or ``None`` for imported data): clutter
         removal builds fresh test scenes from it, with its gripper, physics and label settings.
-    params : the evaluator's ``Params`` instance.   seed : the cell's seed.
+    params : the evaluator's ``Params`` instance (a frozen dataclass; an evaluator given anything else uses its
+        defaults).   seed : the cell's seed.
     rng : the cell's generator (stream "eval" of the seed), for anything random in the protocol.
     executor : an ``Executor`` (``graspfactory.factory.executors``) for work items inside the cell (e.g.
-        clutter-removal rounds); ``map(fn, items, *args)`` needs a module-level ``fn``.
+        clutter-removal rounds; ``None`` runs them here); ``map(fn, items, *args)`` needs a module-level ``fn``.
     device : e.g. "cpu" or "cuda".   precision : "fp32" | "bf16" | "fp16" | "auto" for the model's predict.
+    extra : what the runner or a caller adds (the cell id, the model's label; ``library`` for clutter removal).
     """
 
-    model: Any
+    model: GraspModel
     model_name: str
-    dataset: Any
-    scene_spec: Any
-    params: Any
+    dataset: Dataset | Sequence[SceneRecord] | None
+    scene_spec: SceneSpec | None
+    params: object
     seed: int
     rng: np.random.Generator
-    executor: Any
+    executor: Executor | None
     device: str = "cpu"
     precision: str = "auto"
     extra: Mapping[str, Any] = field(default_factory=dict)

@@ -212,8 +212,8 @@ def _three_objects(spec):
 def test_round_renderer_equals_a_freshly_compiled_render_after_a_removal(spec):
     import dataclasses
 
-    from graspfactory.benchmarks.evaluators.clutter_removal import RoundRenderer
     from graspfactory.factory.render import render_views
+    from graspfactory.factory.scene.rounds import RoundRenderer
 
     state = _three_objects(spec)
     rr = RoundRenderer(spec, state)
@@ -235,8 +235,8 @@ def test_round_renderer_equals_a_freshly_compiled_render_after_a_removal(spec):
 def test_settle_models_reused_at_new_poses_equal_a_fresh_compile(spec):
     import dataclasses
 
-    from graspfactory.benchmarks.evaluators.clutter_removal import SettleModels
     from graspfactory.factory.scene import scene_model_from_state
+    from graspfactory.factory.scene.rounds import SettleModels
 
     state = _three_objects(spec)
     models = SettleModels()
