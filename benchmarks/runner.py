@@ -55,7 +55,7 @@ from graspfactory.benchmarks.checkpoints import (
 )
 from graspfactory.benchmarks.datasets import default_cache_dir, ensure_part, load_part_spec, part_url
 from graspfactory.benchmarks.device import device_info, device_label
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, EvalResult
+from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, EvalResult, evaluate_cell
 from graspfactory.benchmarks.matrix import CellPlan, DataPart, EvaluatorEntry, Matrix, ModelEntry
 from graspfactory.benchmarks.results import CELL_MARKER, Cell, ResultsWriter, open_results
 from graspfactory.factory.core.provenance import git_revision, package_versions
@@ -203,7 +203,7 @@ def run_cell(task: CellTask, executor: Executor | None = None) -> dict[str, Any]
         note(cell=p.cell_id, stage="evaluate")
         torch.manual_seed(stream_seed(p.seed, "dropout", 0))
         with torch.no_grad():
-            res = ev.evaluate(ctx)
+            res = evaluate_cell(ev, ctx)
         if not isinstance(res, EvalResult):
             raise TypeError(f"evaluator {p.evaluator} returned {type(res).__name__}, not EvalResult")
         rows = _rows(task, res, device_label(dev), precision)

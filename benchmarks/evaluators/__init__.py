@@ -1,7 +1,7 @@
 """Evaluators of the benchmark matrix: one interface (:mod:`.base`), one registry (:data:`EVALUATORS`).
 
 Each evaluator module registers its class with ``EVALUATORS.register(name)``; importing this package imports
-all of them.
+all of them. View-based evaluators are fed by one view pass (:mod:`.views`); :func:`evaluate_cell` runs any kind.
 """
 
 from graspfactory.benchmarks.evaluators import (
@@ -22,5 +22,14 @@ from graspfactory.benchmarks.evaluators.base import (
     MetricValue,
     Output,
 )
+from graspfactory.benchmarks.evaluators.views import (
+    View,
+    ViewEvaluator,
+    ViewSelection,
+    evaluate_cell,
+    score_views,
+    shared_passes,
+)
 
-__all__ = ["EVALUATORS", "EvalContext", "EvalResult", "Evaluator", "MetricInfo", "MetricValue", "Output"]
+__all__ = ["EVALUATORS", "EvalContext", "EvalResult", "Evaluator", "MetricInfo", "MetricValue", "Output", "View",
+           "ViewEvaluator", "ViewSelection", "evaluate_cell", "score_views", "shared_passes"]

@@ -8,7 +8,11 @@ An evaluator scores one model on one dataset for one seed (a *cell* of the bench
   is validated against its fields);
 * ``metrics`` — the metrics it emits, with units, so reports can label them;
 
-and implements ``evaluate(ctx) -> EvalResult``. It never writes files: the runner stores what it returns
+and is one of two kinds. A *view-based* evaluator (:class:`~graspfactory.benchmarks.evaluators.views.ViewEvaluator`:
+``reset(ctx)``, ``begin(record)``, ``wants(view)``, ``process(view, predictions, model_s)``, ``evaluate()``) is fed
+by the one view pass of ``benchmarks/evaluators/views.py``, which calls the model; an evaluator that drives its own
+episodes (clutter removal, latency) implements ``run(ctx) -> EvalResult`` (:class:`Evaluator`). The runner calls
+either through ``views.evaluate_cell``. An evaluator never writes files: the runner stores what it returns
 (``benchmarks/results.py``). It never draws from a global RNG: ``ctx.rng`` is the cell's ``eval`` stream.
 """
 
@@ -105,12 +109,14 @@ class EvalResult:
 
 @runtime_checkable
 class Evaluator(Protocol):
+    """An evaluator that drives its own episodes (view-based ones are ``views.ViewEvaluator``)."""
+
     name: ClassVar[str]
     needs: ClassVar[frozenset[Output]]
     Params: ClassVar[type]
     metrics: ClassVar[tuple[MetricInfo, ...]]
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult: ...
+    def run(self, ctx: EvalContext) -> EvalResult: ...
 
 
 #: name → evaluator class (instantiated with no arguments by the runner).

@@ -45,8 +45,8 @@ from typing import Any, ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import gripper_of, predict
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.views import gripper_of, predict_with_truth
 from graspfactory.factory.core.frames import quat_to_matrix
 from graspfactory.factory.core.payloads import GraspOutcome, SceneRecord, SceneState
 from graspfactory.factory.core.rng import stream_rng
@@ -153,7 +153,7 @@ def clutter_round(setup: RoundSetup, state: SceneState, rng: np.random.Generator
         if a == 0:
             first = first_observation(rec, p.depth_preview)
         clock.lap("observe")
-        pred = predict(setup.model, Observation.from_record(rec, 0), rec, setup.gripper, setup.physics,
+        pred = predict_with_truth(setup.model, Observation.from_record(rec, 0), rec, setup.gripper, setup.physics,
                        precision=setup.precision).grasps
         clock.lap("predict")
         if len(pred) == 0:
@@ -376,7 +376,7 @@ class ClutterRemoval:
                    doc="drops re-drawn by the scene builder's speed guard inside the rounds"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         p: ClutterRemovalParams = ctx.params if isinstance(ctx.params, ClutterRemovalParams) else ClutterRemovalParams()
         if ctx.scene_spec is None:
             raise ValueError("clutter_removal needs the dataset's scene spec (EvalContext.scene_spec) to build test "

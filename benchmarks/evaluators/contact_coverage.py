@@ -26,9 +26,11 @@ from typing import Any, ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import eval_records, gripper_of, observation, predict
 from graspfactory.benchmarks.evaluators._judge import SceneJudge
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
+from graspfactory.factory.core.payloads import SceneRecord
+from graspfactory.models.base import Predictions
 
 
 @dataclass(frozen=True)
@@ -118,27 +120,40 @@ class ContactCoverage:
         MetricInfo("test_loss", higher_is_better=False, doc="model.loss on the test samples (CGT's comparison)"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
-        p: ContactCoverageParams = ctx.params if isinstance(ctx.params, ContactCoverageParams) else ContactCoverageParams()
-        gripper = gripper_of(ctx)
-        labels = getattr(ctx.scene_spec, "labels", None) if ctx.scene_spec is not None else None
-        preds, gts, records = [], [], []
-        for rec in eval_records(ctx, p.max_scenes):
-            records.append(rec)
-            g = predict(ctx.model, observation(rec, 0), rec, gripper, precision=ctx.precision).grasps
-            order = np.argsort(-np.asarray(g.score, float), kind="stable")[: p.max_grasps]
-            g = g.take(order)
-            judge = SceneJudge(rec.scene, gripper)
-            j = judge.grasps(g.position, g.quat_xyzw, g.width)
-            mu = np.full(len(g), p.success_mu) if p.success_mu > 0 else judge.success_mu(labels, j.object_index)
-            ok = j.correct(mu)
-            preds.append(pd.DataFrame({"scene": int(rec.index), "score": np.asarray(g.score, float),
-                                       "x": g.position[:, 0], "y": g.position[:, 1], "z": g.position[:, 2],
-                                       "success": ok, "collision": j.collision, "mu_star": j.mu_star,
-                                       "success_mu": mu}))
-            lab = rec.labels.grasps
-            pos = np.asarray(lab.position, float)[np.asarray(lab.success, bool)] if len(lab) else np.zeros((0, 3))
-            gts.append(pd.DataFrame({"scene": int(rec.index), "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2]}))
+    def reset(self, ctx: EvalContext) -> ViewSelection:
+        p = ctx.params if isinstance(ctx.params, ContactCoverageParams) else ContactCoverageParams()
+        self.p, self.ctx, self.gripper = p, ctx, gripper_of(ctx)
+        self.labels = getattr(ctx.scene_spec, "labels", None) if ctx.scene_spec is not None else None
+        self.preds: list[pd.DataFrame] = []
+        self.gts: list[pd.DataFrame] = []
+        self.records: list[SceneRecord] = []
+        return ViewSelection(p.max_scenes, 1, "fused")  # one observation per scene: view 0
+
+    def begin(self, record: SceneRecord) -> None:
+        self.records.append(record)
+
+    def wants(self, view: View) -> bool:
+        return True
+
+    def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
+        p, rec = self.p, view.record
+        g = pred.grasps
+        order = np.argsort(-np.asarray(g.score, float), kind="stable")[: p.max_grasps]
+        g = g.take(order)
+        judge = SceneJudge(rec.scene, self.gripper)
+        j = judge.grasps(g.position, g.quat_xyzw, g.width)
+        mu = np.full(len(g), p.success_mu) if p.success_mu > 0 else judge.success_mu(self.labels, j.object_index)
+        ok = j.correct(mu)
+        self.preds.append(pd.DataFrame({"scene": int(rec.index), "score": np.asarray(g.score, float),
+                                        "x": g.position[:, 0], "y": g.position[:, 1], "z": g.position[:, 2],
+                                        "success": ok, "collision": j.collision, "mu_star": j.mu_star,
+                                        "success_mu": mu}))
+        lab = rec.labels.grasps
+        pos = np.asarray(lab.position, float)[np.asarray(lab.success, bool)] if len(lab) else np.zeros((0, 3))
+        self.gts.append(pd.DataFrame({"scene": int(rec.index), "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2]}))
+
+    def evaluate(self) -> EvalResult:
+        p, ctx, preds, gts, records = self.p, self.ctx, self.preds, self.gts, self.records
         if not records:
             raise ValueError("contact_coverage: the test dataset has no scenes")
         P = pd.concat(preds, ignore_index=True)

@@ -35,19 +35,14 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import (
-    eval_records,
-    gripper_of,
-    num_views,
-    observation,
-    predict,
-    scene_split,
-)
 from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
 from graspfactory.factory.core.frames import quat_to_matrix
+from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.labelers import graspnet_rule as gr
 from graspfactory.labelers.gripper import GripperSpec
+from graspfactory.models.base import GraspPredictions, Predictions
 
 #: graspnetAPI's friction list (``eval_scene``'s ``list_coe_of_friction``).
 GRASPNET_MU = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
@@ -130,7 +125,8 @@ class ViewScore:
     judge_s: float
 
 
-def score_view(scene: GraspNetScene, grasps, p: GraspNetAPParams, gripper: GripperSpec) -> ViewScore:  # noqa: ANN001
+def score_view(scene: GraspNetScene, grasps: GraspPredictions, p: GraspNetAPParams, gripper: GripperSpec
+               ) -> ViewScore:
     """Steps 1–6 of the module docstring for one view's ``GraspPredictions`` (world frame)."""
     t0 = time.perf_counter()
     n = len(grasps)
@@ -167,40 +163,45 @@ class GraspNetAP:
                    doc="fraction of the judged grasps in collision or empty by GraspNet's point hand"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
-        p: GraspNetAPParams = ctx.params if isinstance(ctx.params, GraspNetAPParams) else GraspNetAPParams()
+    def reset(self, ctx: EvalContext) -> ViewSelection:
+        p = ctx.params if isinstance(ctx.params, GraspNetAPParams) else GraspNetAPParams()
         if p.cloud not in ("fused", "view"):
             raise ValueError(f"graspnet_ap.cloud: {p.cloud!r} is not one of: fused, view")
-        gripper = gripper_of(ctx)
-        views, ranked = [], []
-        accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        bad, judged = 0, 0
-        for rec in eval_records(ctx, p.max_scenes):
-            scene = GraspNetScene(rec.scene, p.contacts)
-            split = scene_split(rec)
-            nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
-            for v in range(nv):
-                t0 = time.perf_counter()
-                pred = predict(ctx.model, observation(rec, v, p.cloud), rec, gripper, precision=ctx.precision)
-                model_s = time.perf_counter() - t0
-                vs = score_view(scene, pred.grasps, p, gripper)
-                accs["all"].append(vs.accuracy)
-                accs[split].append(vs.accuracy)
-                bad += int((vs.ranked["collision"] | vs.ranked["empty"]).sum()) if len(vs.ranked) else 0
-                judged += len(vs.ranked)
-                row = {"scene": int(rec.index), "view": v, "split": split, "n_predicted": vs.n_predicted,
-                       "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
-                       "model_s": model_s, "judge_s": vs.judge_s}
-                for i, m in enumerate(p.mu):
-                    row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
-                views.append(row)
-                r = vs.ranked.copy()
-                r.insert(0, "view", v)
-                r.insert(0, "scene", int(rec.index))
-                ranked.append(r)
-        if not accs["all"]:
+        self.p, self.gripper = p, gripper_of(ctx)
+        self.views: list[dict] = []
+        self.ranked: list[pd.DataFrame] = []
+        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
+        self.bad, self.judged = 0, 0
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
+    def begin(self, record: SceneRecord) -> None:
+        self.scene = GraspNetScene(record.scene, self.p.contacts)
+
+    def wants(self, view: View) -> bool:
+        return True
+
+    def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
+        p, rec, v = self.p, view.record, view.view
+        vs = score_view(self.scene, pred.grasps, p, self.gripper)
+        self.accs["all"].append(vs.accuracy)
+        self.accs[view.split].append(vs.accuracy)
+        self.bad += int((vs.ranked["collision"] | vs.ranked["empty"]).sum()) if len(vs.ranked) else 0
+        self.judged += len(vs.ranked)
+        row = {"scene": int(rec.index), "view": v, "split": view.split, "n_predicted": vs.n_predicted,
+               "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
+               "model_s": model_s, "judge_s": vs.judge_s}
+        for i, m in enumerate(p.mu):
+            row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
+        self.views.append(row)
+        r = vs.ranked.copy()
+        r.insert(0, "view", v)
+        r.insert(0, "scene", int(rec.index))
+        self.ranked.append(r)
+
+    def evaluate(self) -> EvalResult:
+        if not self.accs["all"]:
             raise ValueError("graspnet_ap: the test dataset has no scenes")
-        return ap_result(accs, p.mu, p.top_k, bad, judged, views, ranked)
+        return ap_result(self.accs, self.p.mu, self.p.top_k, self.bad, self.judged, self.views, self.ranked)
 
 
 def ap_result(accs: dict[str, list[np.ndarray]], mu: Sequence[float], top_k: int, bad: int, judged: int,

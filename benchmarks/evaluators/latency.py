@@ -109,7 +109,7 @@ class Latency:
         MetricInfo("params_m", "M", False, "learned parameters of the model, millions (0 for analytic baselines)"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         import torch
 
         from graspfactory.models.base import Observation

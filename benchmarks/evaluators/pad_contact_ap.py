@@ -28,19 +28,14 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import (
-    eval_records,
-    gripper_of,
-    num_views,
-    observation,
-    predict,
-    scene_split,
-)
 from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k, rank_by_score, top_per_group
 from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, Output
 from graspfactory.benchmarks.evaluators.graspnet_ap import ap_result
+from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
 from graspfactory.factory.core.frames import quat_to_matrix
+from graspfactory.factory.core.payloads import SceneRecord
+from graspfactory.models.base import GraspPredictions, Predictions
 
 
 @dataclass(frozen=True)
@@ -68,7 +63,7 @@ class ViewScore:
     judge_s: float
 
 
-def score_view(judge: SceneJudge, grasps, p: PadContactAPParams) -> ViewScore:
+def score_view(judge: SceneJudge, grasps: GraspPredictions, p: PadContactAPParams) -> ViewScore:
     """Steps 1–5 of the module docstring for one view's ``GraspPredictions`` against ``judge``'s scene."""
     t0 = time.perf_counter()
     n = len(grasps)
@@ -106,37 +101,42 @@ class PadContactAP:
         MetricInfo("collision_rate", higher_is_better=False, doc="fraction of the judged top-k grasps in collision"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
-        p: PadContactAPParams = ctx.params if isinstance(ctx.params, PadContactAPParams) else PadContactAPParams()
+    def reset(self, ctx: EvalContext) -> ViewSelection:
+        p = ctx.params if isinstance(ctx.params, PadContactAPParams) else PadContactAPParams()
         if p.cloud not in ("fused", "view"):
             raise ValueError(f"pad_contact_ap.cloud: {p.cloud!r} is not one of: fused, view")
-        gripper = gripper_of(ctx)
-        views, ranked = [], []
-        accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        collisions, judged = 0, 0
-        for rec in eval_records(ctx, p.max_scenes):
-            judge = SceneJudge(rec.scene, gripper, approach=p.approach, open_margin=p.open_margin)
-            split = scene_split(rec)
-            nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
-            for v in range(nv):
-                t0 = time.perf_counter()
-                pred = predict(ctx.model, observation(rec, v, p.cloud), rec, gripper, precision=ctx.precision)
-                model_s = time.perf_counter() - t0
-                vs = score_view(judge, pred.grasps, p)
-                accs["all"].append(vs.accuracy)
-                accs[split].append(vs.accuracy)
-                collisions += int(vs.ranked["collision"].sum())
-                judged += len(vs.ranked)
-                row = {"scene": int(rec.index), "view": v, "split": split, "n_predicted": vs.n_predicted,
-                       "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
-                       "model_s": model_s, "judge_s": vs.judge_s}
-                for i, m in enumerate(p.mu):
-                    row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
-                views.append(row)
-                r = vs.ranked.copy()
-                r.insert(0, "view", v)
-                r.insert(0, "scene", int(rec.index))
-                ranked.append(r)
-        if not accs["all"]:
+        self.p, self.gripper = p, gripper_of(ctx)
+        self.views: list[dict] = []
+        self.ranked: list[pd.DataFrame] = []
+        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
+        self.collisions, self.judged = 0, 0
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
+    def begin(self, record: SceneRecord) -> None:
+        self.judge = SceneJudge(record.scene, self.gripper, approach=self.p.approach, open_margin=self.p.open_margin)
+
+    def wants(self, view: View) -> bool:
+        return True
+
+    def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
+        p, rec, v = self.p, view.record, view.view
+        vs = score_view(self.judge, pred.grasps, p)
+        self.accs["all"].append(vs.accuracy)
+        self.accs[view.split].append(vs.accuracy)
+        self.collisions += int(vs.ranked["collision"].sum())
+        self.judged += len(vs.ranked)
+        row = {"scene": int(rec.index), "view": v, "split": view.split, "n_predicted": vs.n_predicted,
+               "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
+               "model_s": model_s, "judge_s": vs.judge_s}
+        for i, m in enumerate(p.mu):
+            row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
+        self.views.append(row)
+        r = vs.ranked.copy()
+        r.insert(0, "view", v)
+        r.insert(0, "scene", int(rec.index))
+        self.ranked.append(r)
+
+    def evaluate(self) -> EvalResult:
+        if not self.accs["all"]:
             raise ValueError("pad_contact_ap: the test dataset has no scenes")
-        return ap_result(accs, p.mu, p.top_k, collisions, judged, views, ranked)
+        return ap_result(self.accs, self.p.mu, self.p.top_k, self.collisions, self.judged, self.views, self.ranked)

@@ -23,18 +23,12 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import (
-    eval_records,
-    gripper_of,
-    num_views,
-    observation,
-    predict,
-    scene_split,
-)
 from graspfactory.benchmarks.evaluators._geometry import rect_angle_diff, rect_corners, rect_iou
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
 from graspfactory.factory.core.frames import quat_to_matrix
-from graspfactory.factory.core.payloads import GraspTable
+from graspfactory.factory.core.payloads import GraspTable, SceneRecord
+from graspfactory.models.base import Predictions
 
 
 @dataclass(frozen=True)
@@ -93,7 +87,8 @@ def project_grasps(grasps: GraspTable, K: np.ndarray, T_world_cam: np.ndarray, i
     return GTRects(c[inside], ang[inside], np.linalg.norm(d, axis=1)[inside], (f * jaw_size / p[:, 2])[inside])
 
 
-def rectangle_correct(center, angle, width, length, gt: GTRects, *, iou: float = 0.25,
+def rectangle_correct(center: np.ndarray, angle: float, width: float, length: float, gt: GTRects, *,
+                      iou: float = 0.25,
                       max_angle: float = np.deg2rad(30.0)) -> tuple[bool, float]:
     """(correct, best IoU among the angle-matching GT) of one predicted rectangle against every GT rectangle."""
     if len(gt) == 0:
@@ -117,33 +112,43 @@ class Rectangle:
         MetricInfo("no_gt_views", unit="views", higher_is_better=False, doc="views without a GT rectangle (skipped)"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
-        p: RectangleParams = ctx.params if isinstance(ctx.params, RectangleParams) else RectangleParams()
-        gripper = gripper_of(ctx)
-        jaw = p.jaw_size or gripper.finger_width
-        rows = []
-        for rec in eval_records(ctx, p.max_scenes):
-            split = scene_split(rec)
-            nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
-            for v in range(nv):
-                V = rec.views
-                H, W = V.depth.shape[1:3]
-                gt = project_grasps(rec.labels.grasps, V.K, V.T_world_cam[v], (W, H),
-                                    max_approach=np.deg2rad(p.max_approach_deg), jaw_size=jaw)
-                row = {"scene": int(rec.index), "view": v, "split": split, "n_gt": len(gt), "correct": False,
-                       "iou": 0.0, "n_predicted": 0}
-                if len(gt):
-                    r = predict(ctx.model, observation(rec, v), rec, gripper, precision=ctx.precision).rectangles
-                    row["n_predicted"] = len(r)
-                    order = np.argsort(-np.asarray(r.score, float), kind="stable")[: p.top_n]
-                    for i in order:
-                        ok, best = rectangle_correct(r.center[i], r.angle[i], r.width[i], r.length[i], gt, iou=p.iou,
-                                                     max_angle=np.deg2rad(p.max_angle_deg))
-                        row["iou"] = max(row["iou"], best)
-                        row["correct"] = row["correct"] or ok
-                        if ok:
-                            break
-                rows.append(row)
+    def reset(self, ctx: EvalContext) -> ViewSelection:
+        p = ctx.params if isinstance(ctx.params, RectangleParams) else RectangleParams()
+        self.p, self.jaw = p, p.jaw_size or gripper_of(ctx).finger_width
+        self.rows: list[dict] = []
+        self.gt: GTRects | None = None
+        return ViewSelection(p.max_scenes, p.max_views, "fused", every_view=False)
+
+    def begin(self, record: SceneRecord) -> None:
+        pass
+
+    def wants(self, view: View) -> bool:
+        """Only views with a ground-truth rectangle are predicted (their rectangles kept for :meth:`process`)."""
+        V = view.record.views
+        H, W = V.depth.shape[1:3]
+        self.gt = project_grasps(view.record.labels.grasps, V.K, V.T_world_cam[view.view], (W, H),
+                                 max_approach=np.deg2rad(self.p.max_approach_deg), jaw_size=self.jaw)
+        return len(self.gt) > 0
+
+    def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
+        p, gt = self.p, self.gt
+        row = {"scene": int(view.record.index), "view": view.view, "split": view.split, "n_gt": len(gt),
+               "correct": False, "iou": 0.0, "n_predicted": 0}
+        if pred is not None:
+            r = pred.rectangles
+            row["n_predicted"] = len(r)
+            order = np.argsort(-np.asarray(r.score, float), kind="stable")[: p.top_n]
+            for i in order:
+                ok, best = rectangle_correct(r.center[i], r.angle[i], r.width[i], r.length[i], gt, iou=p.iou,
+                                             max_angle=np.deg2rad(p.max_angle_deg))
+                row["iou"] = max(row["iou"], best)
+                row["correct"] = row["correct"] or ok
+                if ok:
+                    break
+        self.rows.append(row)
+
+    def evaluate(self) -> EvalResult:
+        p, rows = self.p, self.rows
         df = pd.DataFrame(rows)
         if df.empty:
             raise ValueError("rectangle: the test dataset has no scenes")

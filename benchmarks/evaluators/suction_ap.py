@@ -22,19 +22,14 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from graspfactory.benchmarks.evaluators._common import (
-    eval_records,
-    gripper_of,
-    num_views,
-    observation,
-    predict,
-    scene_split,
-)
 from graspfactory.benchmarks.evaluators._geometry import point_nms, precision_at_k, rank_by_score, top_per_group
 from graspfactory.benchmarks.evaluators._judge import SceneJudge
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
+from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
+from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.labelers.gripper import SuctionCupSpec
 from graspfactory.labelers.suction import suction_scores
+from graspfactory.models.base import Predictions, SuctionPredictions
 
 SUCTIONNET_THRESHOLDS = (0.2, 0.4, 0.6, 0.8)
 
@@ -57,7 +52,7 @@ def cup_of(ctx: EvalContext) -> SuctionCupSpec:
     return s.cup if s is not None else SuctionCupSpec()
 
 
-def score_suction_view(judge: SceneJudge, cup: SuctionCupSpec, suction, p: SuctionAPParams
+def score_suction_view(judge: SceneJudge, cup: SuctionCupSpec, suction: SuctionPredictions, p: SuctionAPParams
                        ) -> tuple[np.ndarray, pd.DataFrame]:
     """(accuracy (top_k, len(thresholds)), ranked rows) of one view's ``SuctionPredictions``."""
     th = np.asarray(p.thresholds, float)
@@ -100,27 +95,35 @@ class SuctionAP:
                    "parallel gripper over the suction cup; only for such models"),
     )
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
-        p: SuctionAPParams = ctx.params if isinstance(ctx.params, SuctionAPParams) else SuctionAPParams()
-        gripper, cup = gripper_of(ctx), cup_of(ctx)
-        accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        views, ranked = [], []
-        for rec in eval_records(ctx, p.max_scenes):
-            judge = SceneJudge(rec.scene, gripper)
-            split = scene_split(rec)
-            nv = num_views(rec) if not p.max_views else min(p.max_views, num_views(rec))
-            for v in range(nv):
-                pred = predict(ctx.model, observation(rec, v, p.cloud), rec, gripper, precision=ctx.precision)
-                acc, r = score_suction_view(judge, cup, pred.suction, p)
-                accs["all"].append(acc)
-                accs[split].append(acc)
-                views.append({"scene": int(rec.index), "view": v, "split": split, "n_predicted": len(pred.suction),
-                              "n_judged": len(r), "suction_ap": float(acc.mean()),
-                              "chosen_effector": str(getattr(pred, "chosen_effector", "") or "")})
-                r = r.copy()
-                r.insert(0, "view", v)
-                r.insert(0, "scene", int(rec.index))
-                ranked.append(r)
+    def reset(self, ctx: EvalContext) -> ViewSelection:
+        p = ctx.params if isinstance(ctx.params, SuctionAPParams) else SuctionAPParams()
+        self.p, self.gripper, self.cup = p, gripper_of(ctx), cup_of(ctx)
+        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
+        self.views: list[dict] = []
+        self.ranked: list[pd.DataFrame] = []
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
+    def begin(self, record: SceneRecord) -> None:
+        self.judge = SceneJudge(record.scene, self.gripper)
+
+    def wants(self, view: View) -> bool:
+        return True
+
+    def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
+        rec, v = view.record, view.view
+        acc, r = score_suction_view(self.judge, self.cup, pred.suction, self.p)
+        self.accs["all"].append(acc)
+        self.accs[view.split].append(acc)
+        self.views.append({"scene": int(rec.index), "view": v, "split": view.split, "n_predicted": len(pred.suction),
+                           "n_judged": len(r), "suction_ap": float(acc.mean()),
+                           "chosen_effector": str(getattr(pred, "chosen_effector", "") or "")})
+        r = r.copy()
+        r.insert(0, "view", v)
+        r.insert(0, "scene", int(rec.index))
+        self.ranked.append(r)
+
+    def evaluate(self) -> EvalResult:
+        p, accs, views, ranked = self.p, self.accs, self.views, self.ranked
         if not accs["all"]:
             raise ValueError("suction_ap: the test dataset has no scenes")
         metrics = []

@@ -33,7 +33,7 @@ class TopScore:
 
     metrics: ClassVar[tuple] = (MetricInfo("top_score"), MetricInfo("num_grasps"), MetricInfo("near_label"))
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         import pandas as pd
 
         from graspfactory.models.base import Observation
@@ -74,7 +74,7 @@ class Boom:
 
     metrics: ClassVar[tuple] = ()
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         raise RuntimeError(f"boom in {ctx.model_name}")
 
 

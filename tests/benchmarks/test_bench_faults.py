@@ -70,7 +70,7 @@ class DiesIfFlag:
 
     metrics: ClassVar[tuple] = (MetricInfo("scenes"),)
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         if ctx.model_name == ctx.params.model and os.path.exists(ctx.params.flag):
             os._exit(1)
         return EvalResult(metrics=(MetricValue("scenes", float(len(ctx.dataset)), count=len(ctx.dataset)),))
@@ -82,7 +82,7 @@ class HogIfFlag(DiesIfFlag):
 
     name: ClassVar[str] = "hog_if_flag"
 
-    def evaluate(self, ctx: EvalContext) -> EvalResult:
+    def run(self, ctx: EvalContext) -> EvalResult:
         import numpy as np
         if os.path.exists(ctx.params.flag):
             hog = []

@@ -98,7 +98,7 @@ def test_unbuildable_rounds_are_redrawn_or_skipped_and_the_cell_completes(spec):
     ctx = EvalContext(model=setup.model, model_name="none", dataset=None, scene_spec=spec, params=setup.params,
                       seed=setup.seed, rng=np.random.default_rng(0), executor=SerialExecutor(),
                       extra={"library": setup.library})
-    res = EVALUATORS.get("clutter_removal")().evaluate(dataclasses.replace(ctx, model=setup.model))
+    res = EVALUATORS.get("clutter_removal")().run(dataclasses.replace(ctx, model=setup.model))
     rounds = res.raw["rounds"].set_index("round")
     want = {r: _expected_substream(setup, r) for r in range(6)}
     assert any(n for n in want.values())  # some rounds are re-drawn

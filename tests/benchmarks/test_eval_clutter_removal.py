@@ -145,7 +145,7 @@ def test_evaluate_runs_rounds_on_the_executor_and_the_oracle_beats_random(spec):
         ctx = EvalContext(model=build_model(name), model_name=name, dataset=None, scene_spec=spec,
                           params=ClutterRemovalParams(rounds=2, objects=3), seed=0, rng=np.random.default_rng(0),
                           executor=SerialExecutor(), extra={"library": lib})
-        res = ev.evaluate(ctx)
+        res = ev.run(ctx)
         m = {v.metric: v.value for v in res.metrics}
         assert {"attempts", "rounds", "round_views"} <= set(res.raw)
         r = res.raw["rounds"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext
+from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, evaluate_cell
 from graspfactory.benchmarks.evaluators.contact_coverage import ContactCoverageParams
 from graspfactory.factory.core.rng import stream_rng
 from graspfactory.factory.testing.scenes import BoxSpec, synthetic_scene
@@ -34,7 +34,7 @@ def _evaluate(model, scenes):
     ctx = EvalContext(model=model, model_name="contact_graspnet", dataset=scenes, scene_spec=None,
                       params=ContactCoverageParams(max_grasps=50), seed=SEED, rng=np.random.default_rng(0),
                       executor=None)
-    res = EVALUATORS.get("contact_coverage")().evaluate(ctx)
+    res = evaluate_cell(EVALUATORS.get("contact_coverage")(), ctx)
     return {v.metric: v.value for v in res.metrics}
 
 

@@ -5,7 +5,7 @@ The comparison with graspnetAPI itself is the slow ``tests/reference/test_graspn
 import numpy as np
 import pytest
 
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext
+from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, evaluate_cell
 from graspfactory.benchmarks.evaluators import graspnet_ap as gap
 from graspfactory.factory.core.frames import matrix_to_quat
 from graspfactory.factory.testing.labelers import TOP_DOWN, box_asset, make_record, make_state, resting
@@ -95,7 +95,7 @@ def test_oracle_beats_random(box_state):
         ctx = EvalContext(model=build_model(name), model_name=name, dataset=[rec], scene_spec=None,
                           params=gap.GraspNetAPParams(top_k=10, contacts="mesh"), seed=0,
                           rng=np.random.default_rng(0), executor=None)
-        res = cls().evaluate(ctx)
+        res = evaluate_cell(cls(), ctx)
         out[name] = {v.metric: v.value for v in res.metrics if v.split == "all"}
         assert {"views", "ranked", "precision_at_k"} <= set(res.raw)
     assert out["oracle"]["ap"] > 0.5 and out["oracle"]["ap"] > out["random"]["ap"], out

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext
+from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, evaluate_cell
 from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
 from graspfactory.benchmarks.evaluators.pad_contact_ap import PadContactAPParams, score_view
 from graspfactory.benchmarks.evaluators.rectangle import RectangleParams, project_grasps, rectangle_correct
@@ -97,7 +97,7 @@ def test_oracle_bounds_graspnet_ap_and_suction_ap_from_above(box_state):
     scores = {}
     for name in ("oracle", "antipodal", "random"):
         ev, ctx = _ctx("pad_contact_ap", build_model(name), [rec], PadContactAPParams(top_k=10))
-        res = ev.evaluate(ctx)
+        res = evaluate_cell(ev, ctx)
         m = {v.metric: v.value for v in res.metrics if v.split == "all"}
         scores[name] = m["ap"]
         assert {"views", "ranked", "precision_at_k"} <= set(res.raw)
@@ -105,7 +105,7 @@ def test_oracle_bounds_graspnet_ap_and_suction_ap_from_above(box_state):
     assert scores["oracle"] > 0.9, scores
     assert scores["oracle"] >= scores["antipodal"] >= scores["random"], scores
     ev, ctx = _ctx("suction_ap", build_model("oracle"), [rec])
-    res = ev.evaluate(ctx)
+    res = evaluate_cell(ev, ctx)
     m = {v.metric: v.value for v in res.metrics if v.split == "all"}
     r = res.raw["ranked"]
     # one 4 cm box: 2 cm NMS leaves n ≤ 10 points (SuctionNet also keeps ≤ 10 per object); every one the oracle
@@ -114,7 +114,7 @@ def test_oracle_bounds_graspnet_ap_and_suction_ap_from_above(box_state):
     assert 3 <= n <= 10 and (r["quality"] >= 0.2).all() and not r["collision"].any()
     assert m["suction_ap_0.2"] == pytest.approx((n + sum(n / k for k in range(n + 1, 51))) / 50)
     ev, ctx = _ctx("suction_ap", build_model("random"), [rec])
-    assert {v.metric: v.value for v in ev.evaluate(ctx).metrics}["suction_ap"] <= m["suction_ap"]
+    assert {v.metric: v.value for v in evaluate_cell(ev, ctx).metrics}["suction_ap"] <= m["suction_ap"]
 
 
 def test_contact_coverage_of_the_oracle(box_state):
@@ -128,7 +128,7 @@ def test_contact_coverage_of_the_oracle(box_state):
     labels = run_labels(oracle_labels_spec(OracleConfig(seed=1)), None, rec, np.random.default_rng(5))
     rec = dataclasses.replace(rec, labels=labels)
     ev, ctx = _ctx("contact_coverage", build_model("oracle"), [rec])
-    m = {v.metric: v.value for v in ev.evaluate(ctx).metrics}
+    m = {v.metric: v.value for v in evaluate_cell(ev, ctx).metrics}
     assert m["success"] == 1.0 and m["coverage"] > 0.5 and 0.5 < m["auc"] <= 1.0
     assert "test_loss" not in m  # baselines have nothing to learn
 
@@ -219,7 +219,7 @@ def test_contact_coverage_judges_at_the_labels_friction(box_state, judge):
     for name, labels in (("pair", pair), ("fixed", fixed)):
         spec = types.SimpleNamespace(labels=labels, gripper=preset("franka"))
         ev, ctx = _ctx("contact_coverage", _fixed_grasp_model(pos, R, 0.06), [rec], spec=spec)
-        res = ev.evaluate(ctx)
+        res = evaluate_cell(ev, ctx)
         out[name] = {v.metric: v.value for v in res.metrics}
         assert res.raw["predictions"]["success_mu"].tolist() == [1.0 if name == "pair" else 0.4]
     # the one prediction covers the one positive (same centre) either way; it succeeds only at the pair friction

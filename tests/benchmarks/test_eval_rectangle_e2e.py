@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext
+from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, evaluate_cell
 from graspfactory.benchmarks.evaluators.rectangle import RectangleParams
 from graspfactory.factory.testing.scenes import BoxSpec, synthetic_scene, three_box_scene
 from graspfactory.models.grconvnet.model import MAP_KEYS, GRConvNet, build_grconvnet
@@ -72,7 +72,7 @@ def scenes():
 def _accuracy(model, scenes):
     ctx = EvalContext(model=model, model_name=model.name, dataset=scenes, scene_spec=None, params=RectangleParams(),
                       seed=0, rng=np.random.default_rng(0), executor=None)
-    res = EVALUATORS.get("rectangle")().evaluate(ctx)
+    res = evaluate_cell(EVALUATORS.get("rectangle")(), ctx)
     m = {(v.metric, v.split): v for v in res.metrics}
     return m[("accuracy", "all")], res.raw["views"]
 

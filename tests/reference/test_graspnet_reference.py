@@ -60,10 +60,10 @@ def _record(seed: int):
 
 
 def _predictions(name: str, rec, gripper):
-    from graspfactory.benchmarks.evaluators._common import observation, predict
+    from graspfactory.benchmarks.evaluators.views import observation, predict_with_truth
     from graspfactory.models.registry import build_model
 
-    g = predict(build_model(name), observation(rec, 0), rec, gripper).grasps
+    g = predict_with_truth(build_model(name), observation(rec, 0), rec, gripper).grasps
     # unique scores, so both sides order the list the same way (graspnetAPI's sorts are not stable)
     s = np.asarray(g.score, float) + 1e-6 * np.linspace(1, 0, len(g))
     return dataclasses.replace(g, score=s.astype(np.float64))
