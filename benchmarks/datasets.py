@@ -11,9 +11,13 @@ from __future__ import annotations
 import logging
 import os
 import pathlib
-from typing import Any
+from typing import TYPE_CHECKING
 
 from graspfactory.benchmarks.matrix import DataPart
+
+if TYPE_CHECKING:
+    from graspfactory.factory.executors import Executor
+    from graspfactory.factory.spec.schema import SceneSpec
 
 log = logging.getLogger(__name__)
 
@@ -24,7 +28,7 @@ def default_cache_dir() -> pathlib.Path:
     return (pathlib.Path(xdg) if xdg else pathlib.Path.home() / ".cache") / "graspfactory"
 
 
-def load_part_spec(part: DataPart) -> Any:
+def load_part_spec(part: DataPart) -> SceneSpec | None:
     """The resolved ``SceneSpec`` of a generated part; for an existing dataset, the spec stored with it (or None
     when it cannot be rebuilt here, e.g. imported data whose meshes are elsewhere)."""
     from graspfactory.factory.spec.loader import load_spec
@@ -58,7 +62,7 @@ def is_complete(url: str) -> bool:
     return ds.num_shards_planned > 0 and len(ds.entries) == ds.num_shards_planned
 
 
-def ensure_part(part: DataPart, cache: str | os.PathLike[str], *, executor: Any = None, progress: bool = False) -> str:
+def ensure_part(part: DataPart, cache: str | os.PathLike[str], *, executor: Executor | None = None, progress: bool = False) -> str:
     """The URL of the part's data, generating it (resumably) into the cache when it is not there yet."""
     url = part_url(part, cache)
     if part.path:

@@ -43,7 +43,7 @@ import traceback as _tb
 import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from graspfactory.benchmarks.checkpoints import (
     TrainJob,
@@ -62,6 +62,10 @@ from graspfactory.factory.core.provenance import git_revision, package_versions
 from graspfactory.factory.core.rng import stream_rng, stream_seed
 from graspfactory.factory.executors import Executor, SerialExecutor, TaskError, make_executor, note, worker_info
 
+if TYPE_CHECKING:
+    from graspfactory.factory.spec.schema import SceneSpec
+    from graspfactory.models.base import GraspModel
+
 log = logging.getLogger(__name__)
 
 # ---------------------------------------------------------------------------------------------- cells
@@ -78,7 +82,7 @@ class CellTask:
     dataset_url: str
     dataset_hash: str
     scene: str
-    scene_spec: Any
+    scene_spec: SceneSpec | None
     model: ModelEntry
     evaluator: EvaluatorEntry
     device: str
@@ -86,7 +90,7 @@ class CellTask:
     threads: int
     train: TrainJob | None = None
     #: the evaluator class, resolved from the registry in the driver (a worker need not have registered it)
-    evaluator_cls: Any = None
+    evaluator_cls: type | None = None
     setup_error: str = ""  #: a dataset or training failure: the cell is committed as failed with it
     setup_traceback: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
@@ -95,7 +99,7 @@ class CellTask:
         return self.plan.cell_id
 
 
-def supports_precision(model: Any) -> bool:
+def supports_precision(model: GraspModel) -> bool:
     """Whether ``model.predict`` takes a ``precision=`` keyword."""
     try:
         return "precision" in inspect.signature(model.predict).parameters
@@ -103,7 +107,7 @@ def supports_precision(model: Any) -> bool:
         return False
 
 
-def build_cell_model(task: CellTask) -> tuple[Any, dict[str, Any]]:
+def build_cell_model(task: CellTask) -> tuple[GraspModel, dict[str, Any]]:
     """(model ready for predict, provenance of its weights)."""
     import torch
 

@@ -39,8 +39,9 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -48,13 +49,19 @@ import pandas as pd
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
 from graspfactory.benchmarks.evaluators.views import gripper_of, predict_with_truth
 from graspfactory.factory.core.frames import quat_to_matrix
-from graspfactory.factory.core.payloads import GraspOutcome, SceneRecord, SceneState
+from graspfactory.factory.core.payloads import GraspOutcome, ObjectAsset, SceneRecord, SceneState
 from graspfactory.factory.core.rng import stream_rng
 from graspfactory.factory.scene import REDRAW_PREFIX, SimulationBlowUp, body_poses, build_scene
 from graspfactory.factory.scene.rounds import RoundRenderer, SettleModels, settle_after
 from graspfactory.labelers.gripper import GripperSpec
 from graspfactory.labelers.spec import PhysicsSpec
-from graspfactory.models.base import Observation
+from graspfactory.models.base import GraspModel, Observation
+
+if TYPE_CHECKING:
+    from graspfactory.factory.assets.library import ObjectLibrary
+    from graspfactory.factory.executors import Executor
+    from graspfactory.factory.spec.schema import SceneSpec
+    from graspfactory.factory.store.library import StoredLibrary
 
 END_REASONS = ("cleared", "failures", "no_grasp", "max_attempts", "skipped")
 
@@ -74,9 +81,9 @@ class ClutterRemovalParams:
 class RoundSetup:
     """What a round needs besides its index: the root scene spec, the test-split library, the model, the hand."""
 
-    spec: Any
-    library: Any
-    model: Any
+    spec: SceneSpec
+    library: ObjectLibrary | StoredLibrary
+    model: GraspModel | None
     gripper: GripperSpec
     physics: PhysicsSpec
     params: ClutterRemovalParams
@@ -87,14 +94,14 @@ class RoundSetup:
     dataset_url: str = ""  #: the test dataset (named in the reproduce command of a failed round)
 
 
-def physics_of(spec: Any) -> PhysicsSpec:
+def physics_of(spec: SceneSpec | None) -> PhysicsSpec:
     """The spec's physics trial (labels.grasps.physics), else the default trial."""
     g = getattr(getattr(spec, "labels", None), "grasps", None)
     p = getattr(g, "physics", None)
     return dataclasses.replace(p, max_trials=0) if isinstance(p, PhysicsSpec) else PhysicsSpec()
 
 
-def observe(spec: Any, state: SceneState, rng: np.random.Generator, index: int = 0, seed: int = 0,
+def observe(spec: SceneSpec, state: SceneState, rng: np.random.Generator, index: int = 0, seed: int = 0,
             renderer: RoundRenderer | None = None, ids: np.ndarray | None = None) -> SceneRecord:
     """Render the spec's views of ``state`` and fuse them: a SceneRecord without labels.
 
@@ -230,7 +237,7 @@ def round_rng(seed: int, round_index: int, substream: int = 0) -> np.random.Gene
     return stream_rng(int(seed), "eval", int(round_index), int(substream))
 
 
-def describe_objects(assets: Any) -> str:
+def describe_objects(assets: Sequence[ObjectAsset]) -> str:
     """``asset id (largest extent cm, mass kg)`` of each object, comma separated (what an error names)."""
     out = []
     for a in assets:
@@ -337,7 +344,7 @@ def round_task(round_index: int, setup: RoundSetup, timer: dict[str, float] | No
         return attempts, row
 
 
-def round_library(ctx: EvalContext) -> Any:
+def round_library(ctx: EvalContext) -> ObjectLibrary | StoredLibrary:
     """The object library rounds draw from: ``ctx.extra["library"]``, else the test dataset's stored library,
     else the spec's library rebuilt with ``objects.split: test``."""
     if "library" in ctx.extra:
@@ -389,7 +396,7 @@ class ClutterRemoval:
         return summarise(run_rounds(ctx.executor, setup, p.rounds))
 
 
-def run_rounds(executor: Any, setup: RoundSetup, rounds: int) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def run_rounds(executor: Executor | None, setup: RoundSetup, rounds: int) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run rounds 0..rounds-1 on ``executor`` (serial when None); (attempt rows, round rows) in round order."""
     from graspfactory.factory.executors import TaskError
 

@@ -21,7 +21,7 @@ Metrics: ``auc`` (trapezoidal area under success vs coverage, from coverage 0), 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -30,7 +30,7 @@ from graspfactory.benchmarks.evaluators._judge import SceneJudge
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, MetricValue, Output
 from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
 from graspfactory.factory.core.payloads import SceneRecord
-from graspfactory.models.base import Predictions
+from graspfactory.models.base import GraspModel, Predictions
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def curve_auc(coverage: np.ndarray, success: np.ndarray) -> float:
     return float(np.sum(np.diff(c) * 0.5 * (s[1:] + s[:-1])))
 
 
-def mean_test_loss(model: Any, records: list, seed: int) -> float:
+def mean_test_loss(model: GraspModel, records: list[SceneRecord], seed: int) -> float:
     """Mean ``model.loss`` over the records (batch 1, no augmentation, no grad); NaN for untrainable models."""
     if not getattr(model, "trainable", True) or not records:
         return float("nan")

@@ -25,7 +25,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -39,6 +39,9 @@ from graspfactory.benchmarks.evaluators.base import (
     MetricValue,
     Output,
 )
+
+if TYPE_CHECKING:
+    from graspfactory.models.base import GraspModel, Observation, Predictions
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -73,7 +76,7 @@ def matmul_gflops(dtype: str, n: int = 512, repeats: int = 5, device: str = "cpu
     return 2.0 * n ** 3 / (ms * 1e-3) / 1e9
 
 
-def _predict(model: Any, obs: Any, precision: str) -> Any:
+def _predict(model: GraspModel, obs: Observation, precision: str) -> Predictions:
     from graspfactory.models.precision import predict
     return predict(model, obs, precision)
 
