@@ -12,8 +12,10 @@
    (``benchmarks/checkpoints.py``: ``<cache>/checkpoints/<model>-<key[:16]>/``); a finished run has ``done.json``
    and is shared by every matrix and cell that names the same key; an interrupted one resumes from its last
    checkpoint;
-4. runs the cells on the executor (serial, Ray local, Ray cluster). Each cell builds its model, calls the
-   evaluator and commits its rows, raw tables and provenance itself (``cell.json`` last), so a ``kill -9`` of
+4. runs the cells on the executor (serial, Ray local, Ray cluster; ``benchmarks/cells.py``). Each cell builds its
+   model, calls the evaluator and commits its rows, raw tables and provenance itself (``cell.json`` last); cells of
+   one (dataset, model, seed) whose view-based evaluators score the same views share one model and one prediction
+   pass (``cells.run_group``), each still committed as its own cell with the numbers it has alone. A ``kill -9`` of
    the driver or a worker loses only the cells in flight. An exception in training or evaluation is a
    committed *failed* cell (error + traceback), never a crash of the run. A cell whose worker or node died, or
    that Ray's memory monitor killed, is retried by the executor; if it still fails it is committed failed with
@@ -31,194 +33,29 @@ parallel with a serial executor inside each.
 from __future__ import annotations
 
 import dataclasses
-import inspect
-import json
 import logging
 import os
-import pathlib
 import socket
 import sys
 import time
 import traceback as _tb
-import zlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
-from graspfactory.benchmarks.checkpoints import (
-    TrainJob,
-    file_sha256,
-    run_training,
-    train_job,
-    train_metrics,
-    training_done,
-)
+from graspfactory.benchmarks.cells import CellGroup, CellTask, cell_groups, plain_json, run_group
+from graspfactory.benchmarks.checkpoints import TrainJob, run_training, train_job, training_done
 from graspfactory.benchmarks.datasets import default_cache_dir, ensure_part, load_part_spec, part_url
-from graspfactory.benchmarks.device import device_info, device_label
-from graspfactory.benchmarks.evaluators import EVALUATORS, EvalContext, EvalResult, evaluate_cell
-from graspfactory.benchmarks.matrix import CellPlan, DataPart, EvaluatorEntry, Matrix, ModelEntry
+from graspfactory.benchmarks.device import device_info
+from graspfactory.benchmarks.evaluators import EVALUATORS
+from graspfactory.benchmarks.matrix import CellPlan, DataPart, Matrix
 from graspfactory.benchmarks.results import CELL_MARKER, Cell, ResultsWriter, open_results
 from graspfactory.factory.core.provenance import git_revision, package_versions
-from graspfactory.factory.core.rng import stream_rng, stream_seed
-from graspfactory.factory.executors import Executor, SerialExecutor, TaskError, make_executor, note, worker_info
-
-if TYPE_CHECKING:
-    from graspfactory.factory.spec.schema import SceneSpec
-    from graspfactory.models.base import GraspModel
+from graspfactory.factory.executors import Executor, SerialExecutor, TaskError, make_executor
 
 log = logging.getLogger(__name__)
 
 # ---------------------------------------------------------------------------------------------- cells
-
-
-@dataclass(frozen=True)
-class CellTask:
-    """Everything a cell needs, picklable (it travels to Ray workers)."""
-
-    plan: CellPlan
-    out: str
-    matrix_name: str
-    matrix_hash: str
-    dataset_url: str
-    dataset_hash: str
-    scene: str
-    scene_spec: SceneSpec | None
-    model: ModelEntry
-    evaluator: EvaluatorEntry
-    device: str
-    precision: str
-    threads: int
-    train: TrainJob | None = None
-    #: the evaluator class, resolved from the registry in the driver (a worker need not have registered it)
-    evaluator_cls: type | None = None
-    setup_error: str = ""  #: a dataset or training failure: the cell is committed as failed with it
-    setup_traceback: str = ""
-    extra: Mapping[str, Any] = field(default_factory=dict)
-
-    def __str__(self) -> str:  # how executors name the task in notes and errors: the cell id
-        return self.plan.cell_id
-
-
-def supports_precision(model: GraspModel) -> bool:
-    """Whether ``model.predict`` takes a ``precision=`` keyword."""
-    try:
-        return "precision" in inspect.signature(model.predict).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def build_cell_model(task: CellTask) -> tuple[GraspModel, dict[str, Any]]:
-    """(model ready for predict, provenance of its weights)."""
-    import torch
-
-    from graspfactory.models.registry import build_model
-    from graspfactory.models.trainer import load_model, resolve_device, split_overrides
-
-    m = task.model
-    dev = str(resolve_device(task.device))
-    if m.checkpoint:
-        ck = pathlib.Path(m.checkpoint)
-        ck = ck / "checkpoints" / "last.pt" if ck.is_dir() else ck
-        model, _ = load_model(ck, device=dev)
-        return model, {"checkpoint": str(ck), "checkpoint_sha256": file_sha256(ck)}
-    if task.train is not None:
-        done = training_done(task.train)
-        if done is None:
-            raise RuntimeError(f"training of {m.label} ({task.train.run_dir}) has not finished")
-        model, _ = load_model(task.train.checkpoint, device=dev)
-        return model, {"checkpoint": task.train.checkpoint, "checkpoint_sha256": done["checkpoint_sha256"],
-                       "train_run_dir": task.train.run_dir, "train_key": task.train.key,
-                       "train_steps": done["steps"], "train_data_hash": task.train.data_hash}
-    over = dict(m.overrides)
-    mo, _ = split_overrides(m.model, m.config, over) if over else ({}, {})
-    probe = build_model(m.model, m.config)
-    if "seed" in {f.name for f in dataclasses.fields(probe.config)} and "seed" not in mo:
-        mo["seed"] = int(task.plan.seed)  # a stochastic baseline draws from the cell seed
-    torch.manual_seed(stream_seed(task.plan.seed, "init"))
-    model = build_model(m.model, {"preset": m.config, **mo} if mo else m.config)
-    if hasattr(model, "to"):
-        model = model.to(dev)
-    if hasattr(model, "eval"):
-        model.eval()
-    return model, {"checkpoint": "", "checkpoint_sha256": "", "model_config": getattr(model.config, "to_dict",
-                                                                                      dict)()}
-
-
-def _rows(task: CellTask, res: EvalResult, device: str, precision: str) -> list[dict[str, Any]]:
-    p = task.plan
-    return [{"matrix": task.matrix_name, "matrix_hash": task.matrix_hash, "cell": p.cell_id, "dataset": p.dataset,
-             "scene": task.scene, "dataset_hash": task.dataset_hash, "model": p.model, "config": p.config,
-             "seed": int(p.seed), "evaluator": p.evaluator, "metric": v.metric, "split": v.split,
-             "value": float(v.value), "count": int(v.count), "device": device, "precision": precision}
-            for v in res.metrics]
-
-
-def _base_provenance(task: CellTask) -> dict[str, Any]:
-    return {"matrix_hash": task.matrix_hash, "dataset_url": task.dataset_url, "dataset_spec_hash": task.dataset_hash,
-            "model_registry_name": task.model.model, "model_entry": task.model.to_dict(),
-            "evaluator_params": task.evaluator.to_dict()["params"], "git_revision": git_revision() or "",
-            "packages": package_versions(), "python": sys.version.split()[0], "host": socket.gethostname(),
-            "pid": os.getpid(), "worker": worker_info()}
-
-
-def _plain(d: Mapping[str, Any]) -> dict[str, Any]:
-    """``d`` as plain JSON types (numpy scalars, paths and other objects as strings)."""
-    return json.loads(json.dumps(d, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
-
-
-def run_cell(task: CellTask, executor: Executor | None = None) -> dict[str, Any]:
-    """Run one cell and commit it (ok or failed) into ``task.out``. Returns ``{cell, status, error, wall_s}``."""
-    import torch
-
-    from graspfactory.factory.store import open_dataset
-
-    t0 = time.perf_counter()
-    p = task.plan
-    writer = ResultsWriter.open(task.out)
-    note(cell=p.cell_id, stage="setup")
-    prov = _base_provenance(task)
-    cell = Cell(cell_id=p.cell_id, dataset=p.dataset, model=p.model, config=p.config, seed=p.seed,
-                evaluator=p.evaluator, status="ok")
-
-    def failed(error: str, tb: str) -> dict[str, Any]:
-        c = dataclasses.replace(cell, status="failed", error=error, traceback=tb, wall_s=time.perf_counter() - t0,
-                                provenance=_plain(prov))
-        writer.write_failed(c)
-        return {"cell": p.cell_id, "status": "failed", "error": error, "wall_s": c.wall_s}
-
-    if task.setup_error:
-        return failed(task.setup_error, task.setup_traceback)
-    try:
-        torch.set_num_threads(task.threads)
-        model, wprov = build_cell_model(task)
-        from graspfactory.models.trainer import resolve_device
-        dev = str(resolve_device(task.device))
-        prov.update(wprov)
-        prov["device"] = device_info(dev)
-        plan = getattr(model, "precision_plan", None)
-        precision = plan(task.precision).precision if supports_precision(model) and plan else "fp32"
-        prov["precision"] = precision
-        ev = (task.evaluator_cls or EVALUATORS.get(p.evaluator))()
-        ctx = EvalContext(model=model, model_name=task.model.model, dataset=open_dataset(task.dataset_url),
-                          scene_spec=task.scene_spec, params=task.evaluator.params, seed=int(p.seed),
-                          rng=stream_rng(p.seed, "eval", zlib.crc32(p.evaluator.encode())),
-                          executor=executor or SerialExecutor(), device=dev, precision=precision,
-                          extra={"cell": p.cell_id, "model_label": p.model, **dict(task.extra)})
-        note(cell=p.cell_id, stage="evaluate")
-        torch.manual_seed(stream_seed(p.seed, "dropout", 0))
-        with torch.no_grad():
-            res = evaluate_cell(ev, ctx)
-        if not isinstance(res, EvalResult):
-            raise TypeError(f"evaluator {p.evaluator} returned {type(res).__name__}, not EvalResult")
-        rows = _rows(task, res, device_label(dev), precision)
-    except Exception as e:  # noqa: BLE001 - a failing cell is recorded, the run goes on
-        return failed(f"{type(e).__name__}: {e}", "".join(_tb.format_exception(type(e), e, e.__traceback__)))
-    raw = dict(res.raw)
-    if prov.get("train_run_dir") and "train_metrics" not in raw:
-        raw["train_metrics"] = train_metrics(str(prov["train_run_dir"]))
-    c = dataclasses.replace(cell, wall_s=time.perf_counter() - t0, provenance=_plain(prov))
-    writer.write_cell(c, rows, raw=raw)
-    return {"cell": p.cell_id, "status": "ok", "error": "", "wall_s": c.wall_s}
 
 
 # ---------------------------------------------------------------------------------------------- the run
@@ -452,7 +289,7 @@ def _task_died(writer: ResultsWriter, task: CellTask, res: BaseException) -> dic
     """Commit the cell of a task that itself died (worker killed, out of memory) as failed; its result."""
     error, tb = _err(res)
     kind = res.kind if isinstance(res, TaskError) else "error"
-    prov = _plain({"error_kind": kind, "where": res.where}) if isinstance(res, TaskError) else {}
+    prov = plain_json({"error_kind": kind, "where": res.where}) if isinstance(res, TaskError) else {}
     p = task.plan
     writer.write_failed(Cell(cell_id=p.cell_id, dataset=p.dataset, model=p.model, config=p.config, seed=p.seed,
                              evaluator=p.evaluator, status="failed", error=error, traceback=tb, provenance=prov))
@@ -461,9 +298,10 @@ def _task_died(writer: ResultsWriter, task: CellTask, res: BaseException) -> dic
 
 def score_cells(name: str, out: str, tasks: list[CellTask], ex: Executor, progress: bool, total: int, initial: int,
                 on_cell: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
-    """Step 3, the cells: each task run and committed (:func:`run_cell`); in the driver, one after the other, when
-    ``ex`` is serial or has more workers than there are tasks (the executor then goes to the evaluators), else in
-    parallel on ``ex``. Returns each cell's ``{cell, status, error, wall_s}`` in completion order."""
+    """Step 3, the cells: the tasks in groups that share a model and a view pass (:func:`cells.cell_groups`), each
+    group run and its cells committed (:func:`cells.run_group`); in the driver, one after the other, when ``ex`` is
+    serial or has more workers than there are groups (the executor then goes to the evaluators), else in parallel
+    on ``ex``. Returns each cell's ``{cell, status, error, wall_s}`` in completion order."""
     from tqdm.auto import tqdm
 
     results: list[dict[str, Any]] = []
@@ -471,27 +309,29 @@ def score_cells(name: str, out: str, tasks: list[CellTask], ex: Executor, progre
                dynamic_ncols=True)
     writer = ResultsWriter.open(out)
 
-    def record(task: CellTask, res: dict[str, Any] | BaseException) -> None:
+    def record(group: CellGroup, res: list[dict[str, Any]] | BaseException) -> None:
         if isinstance(res, BaseException):  # the task itself died (worker killed, out of memory)
-            res = _task_died(writer, task, res)
-        results.append(res)
-        bar.update(1)
-        bar.set_postfix_str(f"{task.plan.cell_id} {res['status']}", refresh=True)
-        if on_cell is not None:
-            on_cell(res)
+            res = [_task_died(writer, t, res) for t in group.tasks]
+        for r in res:
+            results.append(r)
+            bar.update(1)
+            bar.set_postfix_str(f"{r['cell']} {r['status']}", refresh=True)
+            if on_cell is not None:
+                on_cell(r)
 
-    inside = getattr(ex, "workers", 1) > 1 and len(tasks) < getattr(ex, "workers", 1)
+    groups = cell_groups(tasks)
+    inside = getattr(ex, "workers", 1) > 1 and len(groups) < getattr(ex, "workers", 1)
     if inside or isinstance(ex, SerialExecutor):
-        for t in tasks:
-            bar.set_postfix_str(f"{t.plan.cell_id} running", refresh=True)
+        for g in groups:
+            bar.set_postfix_str(f"{g} running", refresh=True)
             try:
-                res: dict[str, Any] | BaseException = run_cell(t, ex if inside else None)
+                res: list[dict[str, Any]] | BaseException = run_group(g, ex if inside else None)
             except Exception as e:  # noqa: BLE001 - e.g. the results store itself failed: still recorded
                 res = e
-            record(t, res)
+            record(g, res)
     else:
-        for t, res in ex.map(run_cell, tasks, label="cell"):
-            record(t, res)
+        for g, res in ex.map(run_group, groups, label="cell"):
+            record(g, res)
     bar.close()
     return results
 

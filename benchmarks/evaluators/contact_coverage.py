@@ -120,6 +120,11 @@ class ContactCoverage:
         MetricInfo("test_loss", higher_is_better=False, doc="model.loss on the test samples (CGT's comparison)"),
     )
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        p = params if isinstance(params, ContactCoverageParams) else ContactCoverageParams()
+        return ViewSelection(p.max_scenes, 1, "fused")  # one observation per scene: view 0
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
         p = ctx.params if isinstance(ctx.params, ContactCoverageParams) else ContactCoverageParams()
         self.p, self.ctx, self.gripper = p, ctx, gripper_of(ctx)
@@ -127,7 +132,7 @@ class ContactCoverage:
         self.preds: list[pd.DataFrame] = []
         self.gts: list[pd.DataFrame] = []
         self.records: list[SceneRecord] = []
-        return ViewSelection(p.max_scenes, 1, "fused")  # one observation per scene: view 0
+        return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
         self.records.append(record)

@@ -163,6 +163,11 @@ class GraspNetAP:
                    doc="fraction of the judged grasps in collision or empty by GraspNet's point hand"),
     )
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        p = params if isinstance(params, GraspNetAPParams) else GraspNetAPParams()
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
         p = ctx.params if isinstance(ctx.params, GraspNetAPParams) else GraspNetAPParams()
         if p.cloud not in ("fused", "view"):
@@ -172,7 +177,7 @@ class GraspNetAP:
         self.ranked: list[pd.DataFrame] = []
         self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
         self.bad, self.judged = 0, 0
-        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+        return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
         self.scene = GraspNetScene(record.scene, self.p.contacts)

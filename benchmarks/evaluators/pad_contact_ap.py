@@ -101,6 +101,11 @@ class PadContactAP:
         MetricInfo("collision_rate", higher_is_better=False, doc="fraction of the judged top-k grasps in collision"),
     )
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        p = params if isinstance(params, PadContactAPParams) else PadContactAPParams()
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
         p = ctx.params if isinstance(ctx.params, PadContactAPParams) else PadContactAPParams()
         if p.cloud not in ("fused", "view"):
@@ -110,7 +115,7 @@ class PadContactAP:
         self.ranked: list[pd.DataFrame] = []
         self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
         self.collisions, self.judged = 0, 0
-        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+        return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
         self.judge = SceneJudge(record.scene, self.gripper, approach=self.p.approach, open_margin=self.p.open_margin)

@@ -112,12 +112,17 @@ class Rectangle:
         MetricInfo("no_gt_views", unit="views", higher_is_better=False, doc="views without a GT rectangle (skipped)"),
     )
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        p = params if isinstance(params, RectangleParams) else RectangleParams()
+        return ViewSelection(p.max_scenes, p.max_views, "fused", every_view=False)
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
         p = ctx.params if isinstance(ctx.params, RectangleParams) else RectangleParams()
         self.p, self.jaw = p, p.jaw_size or gripper_of(ctx).finger_width
         self.rows: list[dict] = []
         self.gt: GTRects | None = None
-        return ViewSelection(p.max_scenes, p.max_views, "fused", every_view=False)
+        return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
         pass

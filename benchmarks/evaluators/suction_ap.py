@@ -95,13 +95,18 @@ class SuctionAP:
                    "parallel gripper over the suction cup; only for such models"),
     )
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        p = params if isinstance(params, SuctionAPParams) else SuctionAPParams()
+        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
         p = ctx.params if isinstance(ctx.params, SuctionAPParams) else SuctionAPParams()
         self.p, self.gripper, self.cup = p, gripper_of(ctx), cup_of(ctx)
         self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
         self.views: list[dict] = []
         self.ranked: list[pd.DataFrame] = []
-        return ViewSelection(p.max_scenes, p.max_views, p.cloud)
+        return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
         self.judge = SceneJudge(record.scene, self.gripper)

@@ -126,8 +126,13 @@ class View:
 class ViewEvaluator(Protocol):
     """An evaluator fed by the view pass (its class also has ``name``, ``needs``, ``Params`` and ``metrics``)."""
 
+    @classmethod
+    def selection(cls, params: object) -> ViewSelection:
+        """The views it scores with ``params`` (its defaults when ``params`` is not its ``Params``)."""
+        ...
+
     def reset(self, ctx: EvalContext) -> ViewSelection:
-        """Start a cell (forget earlier ones); the views it scores."""
+        """Start a cell (forget earlier ones); its :meth:`selection`."""
         ...
 
     def begin(self, record: SceneRecord) -> None:
