@@ -78,3 +78,34 @@ def test_the_runner_groups_view_cells_of_one_model_and_seed(tmp_path):
                for t in g.tasks] for g in cell_groups(tasks)]
     assert groups == [["graspnet_ap", "contact_coverage", "pad_contact_ap"], ["rectangle"], ["clutter_removal"],
                       ["suction_ap"], ["pad_contact_ap@1"], ["graspnet_ap/a"], ["suction_ap"]]
+
+
+def test_the_runner_shares_a_pass_and_commits_the_numbers_of_one_cell_per_pass(tmp_path, monkeypatch):
+    from _runner_support import matrix_yaml, write
+
+    import graspfactory.benchmarks.cells as cells
+    from graspfactory.benchmarks.matrix import load_matrix
+    from graspfactory.benchmarks.results import open_results
+    from graspfactory.benchmarks.runner import run_matrix
+
+    m = load_matrix(write(tmp_path / "m.yaml", matrix_yaml(
+        evaluators="graspnet_ap: {max_views: 1, contacts: mesh}\n  pad_contact_ap: {max_views: 1, top_k: 10}",
+        models="random: {}\n  oracle: {}")))
+    shared = []
+    run_shared = cells._run_shared
+    monkeypatch.setattr(cells, "_run_shared", lambda g, ex: shared.append(str(g)) or run_shared(g, ex))
+    s = run_matrix(m, str(tmp_path / "shared"), cache=tmp_path / "cache", progress=False)
+    assert (s.ok, s.failed, len(shared)) == (4, 0, 2), (s.failures, shared)
+    monkeypatch.setattr(cells, "cell_groups", lambda tasks: [cells.CellGroup((t,)) for t in tasks])
+    monkeypatch.setattr("graspfactory.benchmarks.runner.cell_groups", cells.cell_groups)
+    run_matrix(m, str(tmp_path / "alone"), cache=tmp_path / "cache", progress=False)
+    assert len(shared) == 2  # nothing shared the second time
+    a, b = (open_results(str(tmp_path / d)) for d in ("shared", "alone"))
+    cols = ["cell", "metric", "split", "value", "count"]
+    assert a.table[cols].equals(b.table[cols])
+    assert [c.cell_id for c in a.cells] == [c.cell_id for c in b.cells]
+    for c in a.cells:  # the same raw tables, but for the seconds
+        for name in ("views", "ranked"):
+            x, y = a.raw(c.cell_id, name), b.raw(c.cell_id, name)
+            keep = [k for k in x.columns if not k.endswith("_s")]
+            assert x[keep].equals(y[keep]), (c.cell_id, name)
