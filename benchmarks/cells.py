@@ -33,6 +33,7 @@ from graspfactory.benchmarks.evaluators import (
     EVALUATORS,
     EvalContext,
     EvalResult,
+    Evaluator,
     ViewEvaluator,
     evaluate_cell,
     score_views,
@@ -177,7 +178,8 @@ def _build(task: CellTask) -> _Model:
     return _Model(model, dev, precision, {**wprov, "device": device_info(dev), "precision": precision})
 
 
-def _context(task: CellTask, m: _Model, dataset: Dataset, executor: Executor | None) -> tuple[Any, EvalContext]:
+def _context(task: CellTask, m: _Model, dataset: Dataset, executor: Executor | None
+             ) -> tuple[ViewEvaluator | Evaluator, EvalContext]:
     """(the cell's evaluator, its context: the model, the dataset, the cell's ``eval`` stream keyed by evaluator)."""
     p = task.plan
     ev = (task.evaluator_cls or EVALUATORS.get(p.evaluator))()

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from graspfactory.benchmarks.evaluators.base import EvalContext, EvalResult
+from graspfactory.benchmarks.evaluators.base import EvalContext, EvalResult, Evaluator
 from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.labelers.gripper import GripperSpec, preset
 from graspfactory.models.base import Observation, Predictions
@@ -196,7 +196,7 @@ def score_views(cells: Sequence[tuple[ViewEvaluator, EvalContext]]) -> list[Eval
     return [ev.evaluate() for ev, _ in cells]
 
 
-def evaluate_cell(evaluator: object, ctx: EvalContext) -> EvalResult:
+def evaluate_cell(evaluator: ViewEvaluator | Evaluator, ctx: EvalContext) -> EvalResult:
     """One cell's result: a :class:`ViewEvaluator` through its own view pass, any other evaluator by ``run(ctx)``."""
     if isinstance(evaluator, ViewEvaluator):
         return score_views([(evaluator, ctx)])[0]
