@@ -1,7 +1,7 @@
 # ruff: noqa: T201  (a benchmark script prints its figures)
 """Benchmark-matrix throughput: clutter-removal attempts/s per core and graspnet_ap views/s per core.
 
-Runs the shipped evaluators through the runner's own cell path (``benchmarks.runner.run_cell``: the model built
+Runs the shipped evaluators through the runner's own cell path (``benchmarks.cells.run_cell``: the model built
 or trained as in a matrix, the evaluator called, the cell committed) in one process with one torch thread, so
 the figures are per core. Each attempt is observe (render + fuse) → predict → execute (MuJoCo grasp trial) →
 settle. Data: the quickstart recipe (procedural primitives; no CoACD) at ``--scenes`` test scenes; VGN is

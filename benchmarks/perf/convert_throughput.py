@@ -44,8 +44,8 @@ def make_graspnet(root: Path, *, scenes: int, views: int, objects: int, points: 
     import scipy.io
     from PIL import Image
 
-    from graspfactory.factory.converters.meshes import write_ply
     from graspfactory.factory.converters.graspnet import write_annotation_xml
+    from graspfactory.factory.converters.meshes import write_ply
 
     for oid in range(objects):
         v, f = _box((0.05 + 0.01 * oid, 0.04, 0.03))

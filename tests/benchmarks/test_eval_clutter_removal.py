@@ -145,7 +145,7 @@ def test_evaluate_runs_rounds_on_the_executor_and_the_oracle_beats_random(spec):
         ctx = EvalContext(model=build_model(name), model_name=name, dataset=None, scene_spec=spec,
                           params=ClutterRemovalParams(rounds=2, objects=3), seed=0, rng=np.random.default_rng(0),
                           executor=SerialExecutor(), extra={"library": lib})
-        res = ev.evaluate(ctx)
+        res = ev.run(ctx)
         m = {v.metric: v.value for v in res.metrics}
         assert {"attempts", "rounds", "round_views"} <= set(res.raw)
         r = res.raw["rounds"]
@@ -212,8 +212,8 @@ def _three_objects(spec):
 def test_round_renderer_equals_a_freshly_compiled_render_after_a_removal(spec):
     import dataclasses
 
-    from graspfactory.benchmarks.evaluators.clutter_removal import RoundRenderer
     from graspfactory.factory.render import render_views
+    from graspfactory.factory.scene.rounds import RoundRenderer
 
     state = _three_objects(spec)
     rr = RoundRenderer(spec, state)
@@ -235,8 +235,8 @@ def test_round_renderer_equals_a_freshly_compiled_render_after_a_removal(spec):
 def test_settle_models_reused_at_new_poses_equal_a_fresh_compile(spec):
     import dataclasses
 
-    from graspfactory.benchmarks.evaluators.clutter_removal import SettleModels
     from graspfactory.factory.scene import scene_model_from_state
+    from graspfactory.factory.scene.rounds import SettleModels
 
     state = _three_objects(spec)
     models = SettleModels()

@@ -261,7 +261,7 @@ def test_trainer_over_a_store_reads_each_scene_once(tiny_store, tmp_path):
 def test_train_and_bench_show_a_step_bar(tiny_store, tmp_path, capsys):
     """The trainer's bar names the step, the loss, steps/s, the data share and the ETA; the benchmark runner's
     training shows the same bar when it trains in the driver."""
-    from graspfactory.benchmarks.runner import TrainJob, run_training
+    from graspfactory.benchmarks.checkpoints import TrainJob, run_training
     from graspfactory.models.trainer import train
 
     train("vgn", tiny_store, tmp_path / "p", steps=2, overrides={"batch_size": "2"}, workers=0)
