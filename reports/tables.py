@@ -110,14 +110,15 @@ TABLES.add("graspnet", TableDef(
              Column("AP0.4", ("graspnet_ap",), ("ap_0.4", "ap0.4", "ap_mu0.4"), percent=True))))
 TABLES.add("suction", TableDef(
     name="suction", title="Suction average precision", count_unit="views",
-    protocol="SuctionNet AP (evaluator suction_ap: suctionnetAPI's list handling, seal x wrench from our cup "
-             "model on the true meshes): top-50 suction points per view, precision@k over score thresholds",
+    protocol="SuctionNet AP (evaluator suction_ap: suctionnetAPI's protocol and judge on our scenes, seal on each "
+             "model's dense cloud, its wrench and approach cylinder): top-50 suction points per view, precision@k "
+             "over seal x wrench thresholds",
     group_by="split", groups=(),
     columns=(Column("Suction AP", ("suction_ap",), ("suction_ap", "ap"), percent=True),)))
 TABLES.add("joint", TableDef(
     name="joint", title="Simultaneous grasp and suction (SGSIN-style)", count_unit="views",
-    protocol="grasp AP (graspnet_ap: graspnetAPI's judge) and suction AP (suction_ap: SuctionNet's protocol, "
-             "our cup model) of one model on the same views; effector "
+    protocol="grasp AP (graspnet_ap: graspnetAPI's judge) and suction AP (suction_ap: suctionnetAPI's judge) "
+             "of one model on the same views; effector "
              "rate = share of picks for which the selection policy chose the parallel-jaw gripper",
     anchor=("suction_ap",),
     columns=(Column("Grasp AP", ("graspnet_ap",), ("ap",), splits=("all", "seen"), percent=True),

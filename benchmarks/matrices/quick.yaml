@@ -1,7 +1,7 @@
 # quick: every registered model (the learned ones trained for a few steps on tiny data) and the baselines
 # random, antipodal and oracle, every evaluator once, on procedural primitives (no CoACD). Tests the whole
 # chain in minutes on a laptop; the numbers only order the baselines (oracle >= antipodal >= random).
-# graspnet_ap is graspnetAPI's judge (docs/BENCHMARKS.md), suction_ap SuctionNet's protocol with our cup model.
+# graspnet_ap is graspnetAPI's judge, suction_ap suctionnetAPI's (docs/BENCHMARKS.md: both checked against the tools).
 #   graspfactory bench benchmarks/matrices/quick.yaml --out results/quick
 version: 1
 name: quick

@@ -104,17 +104,18 @@ def test_oracle_bounds_graspnet_ap_and_suction_ap_from_above(box_state):
     # a lone box: the oracle's top-10 labelled grasps all hold (AP 1 up to its first wrong), random ones rarely do
     assert scores["oracle"] > 0.9, scores
     assert scores["oracle"] >= scores["antipodal"] >= scores["random"], scores
-    ev, ctx = _ctx("suction_ap", build_model("oracle"), [rec])
-    res = evaluate_cell(ev, ctx)
-    m = {v.metric: v.value for v in res.metrics if v.split == "all"}
-    r = res.raw["ranked"]
-    # one 4 cm box: 2 cm NMS leaves n ≤ 10 points (SuctionNet also keeps ≤ 10 per object); every one the oracle
-    # proposes seals with a wrench score ≥ 0.2, so AP_0.2 = mean over k of min(k, n)/k exactly
-    n = len(r)
-    assert 3 <= n <= 10 and (r["quality"] >= 0.2).all() and not r["collision"].any()
-    assert m["suction_ap_0.2"] == pytest.approx((n + sum(n / k for k in range(n + 1, 51))) / 50)
-    ev, ctx = _ctx("suction_ap", build_model("random"), [rec])
-    assert {v.metric: v.value for v in evaluate_cell(ev, ctx).metrics}["suction_ap"] <= m["suction_ap"]
+    for name in ("suction_ap", "suction_cup_ap"):  # suctionnetAPI's judge, and the labelers' cup model
+        ev, ctx = _ctx(name, build_model("oracle"), [rec])
+        res = evaluate_cell(ev, ctx)
+        m = {v.metric: v.value for v in res.metrics if v.split == "all"}
+        r = res.raw["ranked"]
+        # one 4 cm box: 2 cm NMS leaves n ≤ 10 points (SuctionNet also keeps ≤ 10 per object); every one the oracle
+        # proposes seals with a wrench score ≥ 0.2, so AP_0.2 = mean over k of min(k, n)/k exactly
+        n = len(r)
+        assert 3 <= n <= 10 and (r["quality"] >= 0.2).all() and not r["collision"].any(), (name, r)
+        assert m[f"{name}_0.2"] == pytest.approx((n + sum(n / k for k in range(n + 1, 51))) / 50)
+        ev, ctx = _ctx(name, build_model("random"), [rec])
+        assert {v.metric: v.value for v in evaluate_cell(ev, ctx).metrics}[name] <= m[name]
 
 
 def test_contact_coverage_of_the_oracle(box_state):

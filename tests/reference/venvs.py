@@ -57,19 +57,27 @@ def _run(cmd: list[str], log: Path) -> None:
         raise RuntimeError(f"{' '.join(cmd[:6])} ... failed (exit {r.returncode}); see {log}")
 
 
+def _see_product(py: Path) -> str:
+    """Point the reference environment ``py`` at this product environment's packages (a ``.pth`` file); its
+    site-packages folder."""
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    Path(site, "zz_graspfactory_product.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    return site
+
+
 def ensure(name: str, recipe: dict) -> Path:
     """The python executable of the reference environment ``name`` (built from ``recipe`` when missing)."""
     d = root() / name
     py = d / "bin" / "python"
     if (d / ".ready").is_file() and py.is_file():
+        _see_product(py)  # the product environment may have moved (another checkout, a rebuilt .venv)
         return py
     d.parent.mkdir(parents=True, exist_ok=True)
     log = d.parent / f"{name}.log"
     log.write_text("")
     _run([sys.executable, "-m", "venv", str(d)], log)
-    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          capture_output=True, text=True, check=True).stdout.strip()
-    Path(site, "zz_graspfactory_product.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    site = _see_product(py)
     Path(site, "sitecustomize.py").write_text(_SHIM)
     pip = [str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps"]
     _run(pip + recipe["packages"], log)
