@@ -45,7 +45,9 @@ class TrainJob:
 
     @property
     def checkpoint(self) -> str:
-        return str(pathlib.Path(self.run_dir) / "checkpoints" / "last.pt")
+        """The checkpoint cells score: the best by validation loss when the run validated, else the last."""
+        ck = pathlib.Path(self.run_dir) / "checkpoints"
+        return str(ck / "best.pt" if (ck / "best.pt").is_file() else ck / "last.pt")
 
     def __str__(self) -> str:  # how executors name the job in notes and errors
         return f"{self.model}-{self.key[:8]}"
@@ -105,7 +107,8 @@ def run_training(job: TrainJob) -> dict[str, Any]:
                 progress=job.progress, leave=False)
     d = {"key": job.key, "model": job.model, "config": job.config, "seed": job.seed, "steps": int(res.step),
          "data_hash": job.data_hash, "checkpoint": job.checkpoint, "checkpoint_sha256": file_sha256(job.checkpoint),
-         "last_metrics": res.last_metrics, "train_s": time.perf_counter() - t0}
+         "last_metrics": res.last_metrics, "train_s": time.perf_counter() - t0,
+         "stopped": res.stopped, "best_step": res.best_step, "best_val_loss": res.best_val_loss}
     tmp = pathlib.Path(job.run_dir) / f".{TRAIN_DONE}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(d, indent=2, sort_keys=True, default=str))
     os.replace(tmp, pathlib.Path(job.run_dir) / TRAIN_DONE)
@@ -115,7 +118,7 @@ def run_training(job: TrainJob) -> dict[str, Any]:
 def train_metrics(run_dir: str) -> pd.DataFrame:
     """The trainer's per-step metrics of the run that made a cell's checkpoint (``step``, ``loss``, the model's
     loss terms, learning rate, timings), stored with the cell so reports can draw training curves."""
-    from graspfactory.models.trainer import read_metrics
+    from graspfactory.models.metrics_log import read_metrics
 
     df = read_metrics(run_dir)
     return df if len(df.columns) else pd.DataFrame({"step": pd.Series(dtype="int64")})

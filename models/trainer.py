@@ -28,7 +28,6 @@ registration, and :class:`TrainConfig` accepts exactly the registered names.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import functools
 import hashlib
@@ -38,7 +37,6 @@ import math
 import os
 import platform
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,9 +45,8 @@ import numpy as np
 import torch
 
 from graspfactory.factory.core.provenance import git_revision, package_versions
-from graspfactory.factory.core.registry import Registry
 from graspfactory.factory.core.rng import stream_seed
-from graspfactory.models.config import ModelConfig, config_json, resolve_config
+from graspfactory.models.config import config_json
 from graspfactory.models.data import (
     STATS_KEY,
     BatchPlan,
@@ -60,7 +57,17 @@ from graspfactory.models.data import (
     iterate_batches,
     to_device,
 )
+from graspfactory.models.metrics_log import MetricsLog
 from graspfactory.models.registry import build_model
+from graspfactory.models.train_config import (
+    TrainConfig,
+    lr_at,
+    make_optimizer,
+    parse_stages,
+    stage_at,
+    train_config_for,
+)
+from graspfactory.models.validation import EarlyStopping, Validator, split_by_scene
 
 log = logging.getLogger(__name__)
 
@@ -69,130 +76,6 @@ CHECKPOINT_FORMAT = "graspfactory-checkpoint/1"
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used here (another architecture, another dataset, unreadable)."""
-
-
-@dataclass(frozen=True)
-class TrainConfig(ModelConfig):
-    """Optimisation settings. ``stages`` (Trans-CNN) is ``"name:fraction,..."`` or ``"name:steps,..."``."""
-
-    steps: int = 1000
-    batch_size: int = 8
-    optimizer: str = "adam"  #: adam | adamw | sgd
-    lr: float = 1e-3
-    momentum: float = 0.9  #: sgd only
-    weight_decay: float = 0.0
-    schedule: str = "constant"  #: constant | cosine | step
-    warmup_steps: int = 0
-    step_size: int = 1000  #: step schedule: multiply by ``gamma`` every ``step_size`` steps
-    gamma: float = 0.1
-    min_lr_ratio: float = 0.0  #: cosine floor as a fraction of lr
-    grad_clip: float = 1.0  #: max global gradient norm; 0 disables
-    seed: int = 0
-    log_every: int = 1  #: metrics row every n steps
-    checkpoint_every: int = 500
-    device: str = "auto"  #: auto (CUDA when present) | cpu | cuda | cuda:N
-    stages: str = ""  #: e.g. "cnn:0.25,transformer:0.25,end_to_end:0.5" for models with set_stage()
-
-    def __post_init__(self) -> None:
-        for what, registry, name in (("optimizer", OPTIMIZERS, self.optimizer), ("schedule", SCHEDULES, self.schedule)):
-            if name not in registry:
-                raise ValueError(f"TrainConfig.{what}: unknown {registry.kind} {name!r}; "
-                                 f"known: {', '.join(registry.names())}")
-
-
-#: ``OPTIMIZERS.get(name)(params, cfg)`` → a torch optimiser.
-OPTIMIZERS: Registry[Callable[[list, TrainConfig], torch.optim.Optimizer]] = Registry("optimizer")
-#: ``SCHEDULES.get(name)(cfg, step)`` → the learning rate of step ``step`` after warm-up.
-SCHEDULES: Registry[Callable[[TrainConfig, int], float]] = Registry("schedule")
-
-
-@OPTIMIZERS.register("adam")
-def _adam(params: list, cfg: TrainConfig) -> torch.optim.Optimizer:
-    return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-
-
-@OPTIMIZERS.register("adamw")
-def _adamw(params: list, cfg: TrainConfig) -> torch.optim.Optimizer:
-    return torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-
-
-@OPTIMIZERS.register("sgd")
-def _sgd(params: list, cfg: TrainConfig) -> torch.optim.Optimizer:
-    return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
-
-
-@SCHEDULES.register("constant")
-def _constant(cfg: TrainConfig, step: int) -> float:
-    return cfg.lr
-
-
-@SCHEDULES.register("step")
-def _step(cfg: TrainConfig, step: int) -> float:
-    return cfg.lr * cfg.gamma ** (step // max(cfg.step_size, 1))
-
-
-@SCHEDULES.register("cosine")
-def _cosine(cfg: TrainConfig, step: int) -> float:
-    t = min(max(step - cfg.warmup_steps, 0) / max(cfg.steps - cfg.warmup_steps, 1), 1.0)
-    lo = cfg.min_lr_ratio * cfg.lr
-    return lo + 0.5 * (cfg.lr - lo) * (1 + math.cos(math.pi * t))
-
-
-#: Per-model training defaults (presets "full" = the paper's recipe, "lite" = quick CPU runs).
-TRAIN_PRESETS: dict[str, dict[str, TrainConfig]] = {
-    "vgn": {"full": TrainConfig(lr=3e-4, batch_size=32, steps=60000),
-            "lite": TrainConfig(lr=1e-3, batch_size=4, steps=2000)},
-    "grconvnet": {"full": TrainConfig(lr=1e-3, batch_size=8, steps=50000),
-                  "lite": TrainConfig(lr=1e-3, batch_size=8, steps=2000)},
-    "transcnn": {"full": TrainConfig(optimizer="sgd", lr=1e-3, momentum=0.9, batch_size=16, steps=40000,
-                                     schedule="step", step_size=20000, gamma=0.1,
-                                     stages="cnn:0.25,transformer:0.25,end_to_end:0.5"),
-                 "lite": TrainConfig(lr=1e-3, batch_size=8, steps=2000,
-                                     stages="cnn:0.25,transformer:0.25,end_to_end:0.5")},
-}
-
-
-def train_config_for(model_name: str, preset: str = "lite", overrides: dict[str, Any] | None = None) -> TrainConfig:
-    """The training defaults of ``model_name`` for ``preset`` (generic defaults for unknown models) + overrides."""
-    base = TRAIN_PRESETS.get(model_name, {}).get(preset, TrainConfig())
-    return resolve_config(TrainConfig, {"preset": "x", **(overrides or {})}, {"x": base})
-
-
-def parse_stages(spec: str, total_steps: int) -> list[tuple[str, int]]:
-    """``"a:0.25,b:0.75"`` (fractions) or ``"a:100,b:300"`` (steps) → [(name, end_step), ...]."""
-    if not spec:
-        return []
-    parts = []
-    for item in spec.split(","):
-        name, _, amount = item.strip().partition(":")
-        if not name or not amount:
-            raise ValueError(f"bad stages entry {item!r}: expected name:fraction or name:steps, e.g. 'cnn:0.25'")
-        parts.append((name.strip(), float(amount)))
-    fractional = all(a <= 1.0 for _, a in parts)
-    out, end = [], 0
-    for i, (name, amount) in enumerate(parts):
-        n = int(round(amount * total_steps)) if fractional else int(amount)
-        end = total_steps if (i == len(parts) - 1 and fractional) else end + n
-        out.append((name, end))
-    return out
-
-
-def stage_at(stages: list[tuple[str, int]], step: int) -> str | None:
-    for name, end in stages:
-        if step < end:
-            return name
-    return stages[-1][0] if stages else None
-
-
-def lr_at(cfg: TrainConfig, step: int) -> float:
-    """Learning rate of step ``step`` (0-based)."""
-    if cfg.warmup_steps > 0 and step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    return SCHEDULES.get(cfg.schedule)(cfg, step)
-
-
-def make_optimizer(params: list[torch.nn.Parameter], cfg: TrainConfig) -> torch.optim.Optimizer:
-    return OPTIMIZERS.get(cfg.optimizer)(params, cfg)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -228,11 +111,18 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def best_checkpoint(run_dir: str | Path) -> Path:
+    """``run_dir/checkpoints/best.pt`` (the lowest validation loss) when the run validated, else ``last.pt``."""
+    ck = Path(run_dir) / "checkpoints"
+    return ck / "best.pt" if (ck / "best.pt").is_file() else ck / "last.pt"
+
+
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """A checkpoint dict (``torch.load(weights_only=True)``). ``path`` may be a run directory."""
+    """A checkpoint dict (``torch.load(weights_only=True)``). ``path`` may be a run directory: its best checkpoint
+    by validation loss (``checkpoints/best.pt``) when it has one, else the last."""
     p = Path(path)
     if p.is_dir():
-        p = p / "checkpoints" / "last.pt"
+        p = best_checkpoint(p)
     if not p.is_file():
         raise CheckpointError(f"no checkpoint at {p}")
     try:
@@ -286,11 +176,17 @@ def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[An
 
 @dataclass
 class TrainResult:
+    """What a fit did. ``checkpoint``: the one to use (the best by validation loss when the run validated);
+    ``stopped``: why it ended — "steps", "patience" (early stopping) or "budget" (``max_minutes``)."""
+
     run_dir: Path
     start_step: int
     step: int
     last_metrics: dict[str, float]
     checkpoint: Path | None
+    stopped: str = "steps"
+    best_step: int = -1
+    best_val_loss: float = float("nan")
 
 
 def dataset_hash(dataset: Any) -> str:
@@ -311,7 +207,8 @@ class Trainer:
     """
 
     def __init__(self, model: Any, dataset: SceneDataset, config: TrainConfig, run_dir: str | Path, *,
-                 resume: bool = True, data_source: str = "", loader: LoaderConfig | None = None) -> None:
+                 resume: bool = True, data_source: str = "", loader: LoaderConfig | None = None,
+                 validation: SceneDataset | None = None) -> None:
         if not getattr(model, "trainable", True) or not any(True for _ in model.parameters()):
             raise ValueError(f"model {model.name!r} has no learned parameters (an analytic baseline): nothing to "
                              f"train; use it directly with `graspfactory predict` / the benchmark runner")
@@ -329,6 +226,9 @@ class Trainer:
         self.optimizer = make_optimizer([p for p in model.parameters()], config)
         self.step = 0
         self.data_hash = dataset_hash(dataset)
+        self.validator = None if validation is None else Validator(validation, config.batch_size,
+                                                                     max_items=config.val_items, seed=config.seed)
+        self.stopping = EarlyStopping(config.patience, config.min_delta)
         last = self.run_dir / "checkpoints" / "last.pt"
         if resume and last.is_file():
             self._resume(last)
@@ -343,6 +243,7 @@ class Trainer:
         load_weights(self.model, ck)
         self.optimizer.load_state_dict(ck["optimizer"])
         self.step = int(ck["step"])
+        self.stopping.restore(ck.get("validation"))
         log.info("resuming %s from step %d", self.run_dir, self.step)
 
     def checkpoint_payload(self) -> dict[str, Any]:
@@ -351,7 +252,7 @@ class Trainer:
                 "train_config": config_json(self.config), "dataset_hash": self.data_hash,
                 "dataset_spec_hash": getattr(self.dataset, "spec_hash", ""), "data_source": self.data_source,
                 "seed": self.config.seed, "versions": versions(), "step": self.step,
-                "stage": getattr(self.model, "stage", ""),
+                "stage": getattr(self.model, "stage", ""), "validation": self.stopping.state(),
                 "state_dict": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
                 "optimizer": _to_cpu(self.optimizer.state_dict())}
 
@@ -373,7 +274,8 @@ class Trainer:
                 "record_fields": sorted(getattr(self.dataset, "fields", ())),
                 "loader": {"workers": self.loader.resolved_workers(), "prefetch": self.loader.prefetch,
                            "cache_bytes": int(getattr(getattr(self.dataset, "cache", None), "max_bytes", 0))},
-                "versions": versions(), "device": str(self.device)}
+                "versions": versions(), "device": str(self.device),
+                "validation_scenes": self.validator.scenes if self.validator is not None else []}
         tmp = self.run_dir / f".run.json.tmp-{os.getpid()}"
         tmp.write_text(json.dumps(info, indent=2, sort_keys=True, default=str))
         os.replace(tmp, self.run_dir / "run.json")
@@ -425,83 +327,95 @@ class Trainer:
         self.optimizer.step()
         return loss, metrics, gnorm
 
+    def _train_step(self, batches: Any) -> tuple[dict[str, Any], float, float, float]:
+        """One step on the next batch: (its metrics row, the loss, seconds of the step, seconds waiting for data)."""
+        stage, lr = self._enter_step()
+        t0 = time.perf_counter()
+        batch = next(batches)  # made before the reseed: data never touches torch's generator
+        info = batch.pop(STATS_KEY, {})
+        batch = to_device(batch, self.device)
+        t1 = time.perf_counter()
+        loss, metrics, gnorm = self._optimise(batch)
+        self.step += 1
+        t2 = time.perf_counter()
+        row = {"step": self.step, "lr": lr, "grad_norm": gnorm, "stage": stage or "", "data_s": t1 - t0,
+               "step_s": t2 - t1, "read_s": info.get("read_s", float("nan")), "make_s": info.get("make_s", float("nan")),
+               "cache_bytes": info.get("bytes", 0), "cache_hits": info.get("hits", 0),
+               "cache_misses": info.get("misses", 0), **{k: float(v) for k, v in metrics.items()}}
+        return row, float(row.get("loss", float(loss.detach()))), t2 - t0, t1 - t0
+
+    def _validate(self, log: MetricsLog) -> None:
+        """One validation pass at the current step: its row in ``metrics/val-*.csv``; ``best.pt`` when it improved."""
+        val = self.validator(self.model, self.device)
+        improved = self.stopping.update(self.step, val["loss"])
+        log.val({"step": self.step, **{f"val_{k}": v for k, v in val.items()}, "best": improved})
+        if improved:
+            save_checkpoint(self.run_dir / "checkpoints" / "best.pt", self.checkpoint_payload())
+
     def fit(self, steps: int | None = None, *, progress: bool = True, leave: bool = True) -> TrainResult:
-        """Train until ``steps`` total steps (default ``config.steps``); checkpoints every
-        ``checkpoint_every`` steps and at the end. Batches come from :func:`models.data.iterate_batches`
-        (``self.loader``: worker processes with prefetch); the bar shows step, loss, steps/s, the share of the step
-        spent waiting for data and the ETA (``leave=False``: it disappears when done, for nested bars)."""
+        """Train until ``steps`` total steps (default ``config.steps``), early stopping (``patience``) or the
+        wall-clock budget (``max_minutes``), whichever comes first; checkpoints every ``checkpoint_every`` steps and
+        at the end; with a validation set, validates every ``val_every`` steps and after the last, keeping
+        ``best.pt``. Batches come from :func:`models.data.iterate_batches` (``self.loader``: worker processes with
+        prefetch); the bar shows step, loss, validation loss, steps/s, the share of the step spent waiting for data
+        and the ETA (``leave=False``: it disappears when done, for nested bars)."""
         from tqdm.auto import tqdm
 
-        total = self.config.steps if steps is None else int(steps)
-        start = self.step
+        cfg = self.config
+        total, start = (cfg.steps if steps is None else int(steps)), self.step
         self.write_run_json()
-        metrics_dir = self.run_dir / "metrics"
-        metrics_dir.mkdir(parents=True, exist_ok=True)
-        metrics_path = metrics_dir / f"steps-{start:06d}.csv"
-        last_metrics: dict[str, float] = {}
-        ckpt: Path | None = None
+        every = cfg.val_every or 100
+        deadline = time.monotonic() + 60.0 * cfg.max_minutes if cfg.max_minutes > 0 else math.inf
+        stopped, last_metrics, ckpt, validated = "steps", {}, None, -1
         self.model.train()
-        writer = None
         batches = iterate_batches(StepBatches(self.dataset, self.plan), range(start, total), self.loader)
         ema_step = ema_data = None
         fmt = "{desc}: {percentage:3.0f}%|{bar}| step {n_fmt}/{total_fmt} [{elapsed}<{remaining}{postfix}]"
-        with open(metrics_path, "w", newline="") as fh, \
+        with MetricsLog(self.run_dir / "metrics", start) as log, \
                 tqdm(total=total, initial=start, disable=not progress, desc=f"train {self.model.name}",
                      unit="step", dynamic_ncols=True, bar_format=fmt, leave=leave) as bar:
             try:
                 while self.step < total:
-                    stage, lr = self._enter_step()
-                    t0 = time.perf_counter()
-                    batch = next(batches)  # made before the reseed: data never touches torch's generator
-                    info = batch.pop(STATS_KEY, {})
-                    batch = to_device(batch, self.device)
-                    t1 = time.perf_counter()
-                    loss, metrics, gnorm = self._optimise(batch)
-                    self.step += 1
-                    t2 = time.perf_counter()
-                    last_metrics = {k: float(v) for k, v in metrics.items()}
-                    if self.step % max(self.config.log_every, 1) == 0 or self.step == total:
-                        row = {"step": self.step, "lr": lr, "grad_norm": gnorm, "stage": stage or "",
-                               "data_s": t1 - t0, "step_s": t2 - t1, "read_s": info.get("read_s", float("nan")),
-                               "make_s": info.get("make_s", float("nan")), "cache_bytes": info.get("bytes", 0),
-                               "cache_hits": info.get("hits", 0), "cache_misses": info.get("misses", 0),
-                               **last_metrics}
-                        if writer is None:
-                            writer = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
-                            writer.writeheader()
-                        writer.writerow(row)
-                        fh.flush()
+                    row, loss, dt, dt_data = self._train_step(batches)
+                    last_metrics = {k: v for k, v in row.items() if k not in MetricsLog.TIMING}
+                    if self.step % max(cfg.log_every, 1) == 0 or self.step == total:
+                        log.step(row)
+                    if self.validator is not None and (self.step % every == 0 or self.step == total):
+                        self._validate(log)
+                        validated = self.step
                     a = 0.1 if ema_step is not None else 1.0
-                    ema_step = (1 - a) * (ema_step or 0.0) + a * (t2 - t0)
-                    ema_data = (1 - a) * (ema_data or 0.0) + a * (t1 - t0)
-                    bar.set_postfix_str(f"loss {last_metrics.get('loss', float(loss.detach())):.4g}, "
-                                        f"{1.0 / max(ema_step, 1e-9):.3g} steps/s, "
+                    ema_step = (1 - a) * (ema_step or 0.0) + a * dt
+                    ema_data = (1 - a) * (ema_data or 0.0) + a * dt_data
+                    val = f", val {self.stopping.best:.4g}" if math.isfinite(self.stopping.best) else ""
+                    bar.set_postfix_str(f"loss {loss:.4g}{val}, {1.0 / max(ema_step, 1e-9):.3g} steps/s, "
                                         f"data {100.0 * ema_data / max(ema_step, 1e-9):.0f}%", refresh=False)
                     bar.update(1)
                     if self.step == total:
                         bar.refresh()  # the last step is always drawn (tqdm skips draws within its min interval)
-                    if self.config.checkpoint_every > 0 and self.step % self.config.checkpoint_every == 0 \
-                            and self.step < total:
+                    if self.stopping.should_stop or time.monotonic() > deadline:
+                        stopped = "patience" if self.stopping.should_stop else "budget"
+                        log_stop(self.model.name, stopped, self.step, self.stopping)
+                        break
+                    if cfg.checkpoint_every > 0 and self.step % cfg.checkpoint_every == 0 and self.step < total:
                         ckpt = self.save()
             finally:
                 batches.close()  # stops the loader's workers
+            if self.validator is not None and self.step > start and validated != self.step:
+                self._validate(log)  # a run cut short by its budget is judged at the step it stopped
         if self.step > start or not (self.run_dir / "checkpoints" / "last.pt").exists():
             ckpt = self.save()
-        if writer is None:
-            metrics_path.unlink(missing_ok=True)
-        return TrainResult(self.run_dir, start, self.step, last_metrics, ckpt)
+        best = self.run_dir / "checkpoints" / "best.pt"
+        return TrainResult(self.run_dir, start, self.step, last_metrics, best if best.is_file() else ckpt, stopped,
+                           self.stopping.best_step, self.stopping.best if math.isfinite(self.stopping.best)
+                           else float("nan"))
 
 
-def read_metrics(run_dir: str | Path):
-    """All metrics rows of a run (pandas DataFrame), later sessions winning on repeated steps."""
-    import pandas as pd
-
-    files = sorted((Path(run_dir) / "metrics").glob("steps-*.csv"))
-    frames = [pd.read_csv(f) for f in files if f.stat().st_size > 0]
-    if not frames:
-        return pd.DataFrame()
-    df = pd.concat(frames, ignore_index=True)
-    return df.drop_duplicates("step", keep="last").sort_values("step").reset_index(drop=True)
+def log_stop(model: str, why: str, step: int, stopping: EarlyStopping) -> None:
+    if why == "patience":
+        log.info("%s: stopped at step %d: no validation improvement in %d evaluations (best %.5g at step %d)",
+                 model, step, stopping.bad, stopping.best, stopping.best_step)
+    else:
+        log.info("%s: stopped at step %d: the wall-clock budget (max_minutes) is spent", model, step)
 
 
 def _to_cpu(obj: Any) -> Any:
@@ -523,7 +437,8 @@ def train(model_name: str, data: Any, run_dir: str | Path, *, config: str | dict
 
     ``workers`` data-loading processes (-1 = ``models.data.default_workers()``, 0 = in this process) with
     ``prefetch`` batches each; ``cache`` the byte budget of the projected-record cache (``models.data.cache_budget``:
-    ``"auto"``, ``"off"``, ``"2G"``). Neither changes the trained weights."""
+    ``"auto"``, ``"off"``, ``"2G"``). Neither changes the trained weights. ``val_fraction`` > 0 in the train config
+    holds that share of the scenes out for validation (``models.validation``: early stopping, ``best.pt``)."""
     model_over, train_over = split_overrides(model_name, config, overrides or {})
     preset = config if isinstance(config, str) else str(dict(config).get("preset", "lite"))
     mcfg: Any = config if not model_over else ({"preset": config, **model_over} if isinstance(config, str)
@@ -534,10 +449,18 @@ def train(model_name: str, data: Any, run_dir: str | Path, *, config: str | dict
     torch.manual_seed(stream_seed(tcfg.seed, "init"))  # initial weights follow the run seed
     model = build_model(model_name, mcfg)
     ds = SceneDataset(data, model, train=True, seed=tcfg.seed, indices=indices, cache=cache)
+    val = None
+    if tcfg.val_fraction > 0:  # whole scenes held out of the training data (models/validation.py)
+        tr, va = split_by_scene(ds.indices, tcfg.val_fraction, tcfg.seed)
+        ds = SceneDataset(ds.records, model, train=True, seed=tcfg.seed, indices=tr, cache=cache)
+        val = SceneDataset(ds.records, model, train=False, seed=tcfg.seed, indices=va, cache="off")
     model = _fit_inputs_to_data(model_name, model, mcfg, model_over, ds, tcfg.seed)
     ds.model = model
+    if val is not None:
+        val.model = model
     return Trainer(model, ds, tcfg, run_dir, resume=resume, loader=LoaderConfig(workers=int(workers), prefetch=prefetch),
-                   data_source=str(data) if isinstance(data, (str, Path)) else "").fit(progress=progress, leave=leave)
+                   data_source=str(data) if isinstance(data, (str, Path)) else "",
+                   validation=val).fit(progress=progress, leave=leave)
 
 
 def _fit_inputs_to_data(model_name: str, model: Any, mcfg: Any, model_over: dict[str, Any], ds: SceneDataset,

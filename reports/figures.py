@@ -237,13 +237,16 @@ _TRAIN = ("train_metrics", "trainer_metrics", "history")
 
 @FIGURES.register("training_curves")
 def training_curves(sets: Sequence[ResultSet]) -> FigureResult:
-    """Every numeric trainer metric vs step (or epoch), one line per cell, one panel per metric."""
+    """Every numeric trainer metric vs step (or epoch), one line per cell, one panel per metric; the validation
+    value of a metric (``val_<metric>``, when the run validated) dashed on the same panel."""
     res = FigureResult()
     tabs = [(c, t) for c, t in _raw_tables(sets, None, _TRAIN) if {"step", "epoch"} & set(t.columns)]
     if not tabs:
         res.notes.append(_missing("training_curves", "trained-model", _TRAIN, "step | epoch, numeric metrics"))
         return res
-    metrics = sorted({m for _, t in tabs for m in t.select_dtypes("number").columns if m not in ("step", "epoch")})
+    # a validation column (the trainer's ``val_<metric>``) is drawn dashed on its training metric's panel
+    metrics = sorted({m for _, t in tabs for m in t.select_dtypes("number").columns
+                      if m not in ("step", "epoch") and not (m.startswith("val_") and m[4:] in t.columns)})
     if not metrics:
         res.notes.append("figure training_curves: not drawn — the trainer tables hold no numeric metric")
         return res
@@ -251,9 +254,12 @@ def training_curves(sets: Sequence[ResultSet]) -> FigureResult:
     axes = np.atleast_1d(fig.subplots((len(metrics) + 2) // 3, min(len(metrics), 3), squeeze=False).ravel())
     for ax, m in zip(axes, metrics, strict=False):
         for c, t in sorted(tabs, key=lambda ct: ct[0].cell_id):
+            x = "step" if "step" in t.columns else "epoch"
             if m in t.columns:
-                x = "step" if "step" in t.columns else "epoch"
-                ax.plot(t[x], t[m], label=f"{c.model} s{c.seed}")
+                line, = ax.plot(t[x], t[m], label=f"{c.model} s{c.seed}")
+                if f"val_{m}" in t.columns:
+                    v = t[[x, f"val_{m}"]].dropna()
+                    ax.plot(v[x], v[f"val_{m}"], ls="--", color=line.get_color(), label=f"{c.model} s{c.seed} val")
         ax.set(title=m, xlabel="step" if all("step" in t.columns for _, t in tabs) else "epoch")
     for ax in axes[len(metrics):]:
         ax.set_visible(False)

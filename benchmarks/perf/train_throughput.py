@@ -52,7 +52,7 @@ from graspfactory.models.data import (
     to_device,
 )
 from graspfactory.models.registry import build_model, list_models
-from graspfactory.models.trainer import make_optimizer, train_config_for
+from graspfactory.models.train_config import make_optimizer, train_config_for
 
 
 def _parse_scenes(text: str | None) -> list[int] | None:

@@ -246,7 +246,8 @@ def test_vgn_pair_sample_is_the_grasp_voxel(box_record):
 
 def test_trainer_over_a_store_reads_each_scene_once(tiny_store, tmp_path):
     """Two epochs over a store with a cache that holds every projected scene: the second epoch reads nothing."""
-    from graspfactory.models.trainer import read_metrics, train
+    from graspfactory.models.metrics_log import read_metrics
+    from graspfactory.models.trainer import train
 
     res = train("vgn", tiny_store, tmp_path / "s", steps=4, overrides={"batch_size": "2"}, progress=False,
                 workers=1, cache="1G")

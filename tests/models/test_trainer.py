@@ -11,20 +11,15 @@ from graspfactory.factory.core.registry import RegistryError
 from graspfactory.factory.core.rng import scene_rng, stream_rng, stream_seed_sequence
 from graspfactory.models.base import Observation
 from graspfactory.models.data import SceneDataset, sample_rng
+from graspfactory.models.metrics_log import read_metrics
 from graspfactory.models.registry import build_model
+from graspfactory.models.train_config import OPTIMIZERS, SCHEDULES, TrainConfig, lr_at, make_optimizer, parse_stages
 from graspfactory.models.trainer import (
-    OPTIMIZERS,
-    SCHEDULES,
     CheckpointError,
-    TrainConfig,
     Trainer,
     load_checkpoint,
     load_model,
     load_weights,
-    lr_at,
-    make_optimizer,
-    parse_stages,
-    read_metrics,
     train,
 )
 
