@@ -21,7 +21,7 @@ its time per point, the share of cells in scene collision and the positives alon
 one process; the load average is printed.
 
 Unless ``--no-reference``, every object's points (and the scene masks) are labelled a second time in the same process
-by the reference path (``reference=True``: ``labelers.oracles.hand_hits_reference``, the first batched collision test),
+by the reference path (the oracles' ``labelers.oracles.hand_hits_reference``, the first batched collision test),
 interleaved with the fast path (the order alternates between objects), and the labels are checked to be identical;
 it prints both times per point (wall and process CPU), their ratio, the median ratio over objects, the load average
 before and after, and the CPU. Seconds per point are the labelling's per-point work, measured on the labelled
