@@ -60,7 +60,9 @@ TOP_KEYS = {"version", "name", "seeds", "device", "precision", "threads", "datas
 SPEC_DATASET_KEYS = {"spec", "scenes", "split", "set", "train"}
 PATH_DATASET_KEYS = {"path", "train_path", "scene"}
 TRAIN_KEYS = {"scenes", "split", "set"}
-MODEL_KEYS = {"model", "config", "steps", "set", "checkpoint"}
+MODEL_KEYS = {"model", "config", "steps", "set", "checkpoint", "datasets"}
+#: The key of an evaluator entry that is not one of its parameters: the datasets it runs on (default all).
+EVALUATOR_DATASETS_KEY = "datasets"
 #: Model outputs assumed when a model class declares none (``outputs`` class attribute).
 DEFAULT_OUTPUTS = frozenset({Output.GRASPS.value, Output.FORWARD.value})
 
@@ -122,6 +124,8 @@ class ModelEntry:
     checkpoint: str | None
     outputs: frozenset[str]
     trainable: bool
+    #: the datasets it runs on (None: all of the matrix's)
+    datasets: tuple[str, ...] | None = None
 
     @property
     def config_label(self) -> str:
@@ -129,9 +133,10 @@ class ModelEntry:
         return "checkpoint" if self.checkpoint else self.config
 
     def to_dict(self) -> dict[str, Any]:
-        return {"label": self.label, "model": self.model, "config": self.config, "steps": self.steps,
-                "overrides": {k: v for k, v in self.overrides}, "checkpoint": self.checkpoint,
-                "outputs": sorted(self.outputs), "trainable": self.trainable}
+        d = {"label": self.label, "model": self.model, "config": self.config, "steps": self.steps,
+             "overrides": {k: v for k, v in self.overrides}, "checkpoint": self.checkpoint,
+             "outputs": sorted(self.outputs), "trainable": self.trainable}
+        return d if self.datasets is None else {**d, "datasets": list(self.datasets)}  # hash unchanged without
 
 
 @dataclass(frozen=True)
@@ -141,9 +146,12 @@ class EvaluatorEntry:
     name: str
     params: Any
     needs: frozenset[str]
+    #: the datasets it runs on (None: all of the matrix's)
+    datasets: tuple[str, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "params": _jsonable(dataclasses.asdict(self.params)), "needs": sorted(self.needs)}
+        d = {"name": self.name, "params": _jsonable(dataclasses.asdict(self.params)), "needs": sorted(self.needs)}
+        return d if self.datasets is None else {**d, "datasets": list(self.datasets)}
 
 
 @dataclass(frozen=True)
@@ -203,15 +211,36 @@ class Matrix:
                 for s in self.seeds:
                     for e in self.evaluators:
                         c = CellPlan(d.name, m.label, m.config_label, s, e.name)
-                        missing = e.needs - m.outputs
-                        if missing:
+                        why = _not_planned(d.name, m, e)
+                        if why:
                             dropped.append({"cell": c.cell_id, "dataset": d.name, "model": m.label, "seed": s,
-                                            "evaluator": e.name,
-                                            "reason": f"{e.name} needs {', '.join(sorted(missing))}; {m.label} "
-                                                      f"produces {', '.join(sorted(m.outputs))}"})
+                                            "evaluator": e.name, "reason": why})
                         else:
                             planned.append(c)
         return planned, dropped
+
+
+def _not_planned(dataset: str, m: ModelEntry, e: EvaluatorEntry) -> str:
+    """Why (dataset, model, evaluator) is not a cell ("" when it is): a ``datasets`` restriction of the model or
+    the evaluator, or an output the evaluator needs that the model does not produce."""
+    if m.datasets is not None and dataset not in m.datasets:
+        return f"{m.label} runs on {', '.join(m.datasets)} only (models.{m.label}.datasets)"
+    if e.datasets is not None and dataset not in e.datasets:
+        return f"{e.name} runs on {', '.join(e.datasets)} only (evaluators.{e.name}.datasets)"
+    missing = e.needs - m.outputs
+    if missing:
+        return f"{e.name} needs {', '.join(sorted(missing))}; {m.label} produces {', '.join(sorted(m.outputs))}"
+    return ""
+
+
+def _dataset_list(node: Any, ctx: Ctx, known: tuple[str, ...]) -> tuple[str, ...]:
+    """A ``datasets:`` restriction: a non-empty list of the matrix's dataset names."""
+    if not isinstance(node, list) or not node:
+        raise ctx.error("expected a non-empty list of dataset names", value=node, allowed=", ".join(known))
+    for i, n in enumerate(node):
+        if n not in known:
+            raise ctx.child(i).error("unknown dataset", value=n, allowed=", ".join(known))
+    return tuple(str(n) for n in node)
 
 
 def _jsonable(v: Any) -> Any:
@@ -255,8 +284,9 @@ def parse_matrix(data: Any, ctx: Ctx | None = None, *, base_dir: str | pathlib.P
     precision = ctx.child("precision").choice(m.get("precision", "auto"), PRECISIONS)
     threads = ctx.child("threads").number(m.get("threads", 1), lo=1, integer=True)
     datasets = _datasets(m["datasets"], ctx.child("datasets"), base, resolve)
-    models = _models(m["models"], ctx.child("models"), base)
-    evaluators = _evaluators(m["evaluators"], ctx.child("evaluators"))
+    names = tuple(d.name for d in datasets)
+    models = _models(m["models"], ctx.child("models"), base, names)
+    evaluators = _evaluators(m["evaluators"], ctx.child("evaluators"), names)
     mx = Matrix(name=name, seeds=seeds, datasets=datasets, models=models, evaluators=evaluators, device=device,
                 precision=precision, threads=threads, file=ctx.file)
     # an evaluator that applies to no model is a mistake in the matrix, not a silent empty column
@@ -270,7 +300,7 @@ def parse_matrix(data: Any, ctx: Ctx | None = None, *, base_dir: str | pathlib.P
     for mo in models:
         if mo.trainable and not mo.checkpoint:
             for d in datasets:
-                if d.train is None:
+                if d.train is None and (mo.datasets is None or d.name in mo.datasets):
                     raise ctx.child("datasets").child(d.name).error(
                         f"has no training data, but model {mo.label!r} is trained in this matrix",
                         allowed="a train: {scenes, split} mapping (spec datasets) or train_path (existing ones), "
@@ -379,7 +409,7 @@ def model_outputs(model: Any) -> frozenset[str]:
     return vals | {Output.FORWARD.value}
 
 
-def _models(node: Any, ctx: Ctx, base: pathlib.Path) -> tuple[ModelEntry, ...]:
+def _models(node: Any, ctx: Ctx, base: pathlib.Path, dataset_names: tuple[str, ...]) -> tuple[ModelEntry, ...]:
     from graspfactory.models.base import MODELS
     from graspfactory.models.registry import build_model
 
@@ -421,9 +451,10 @@ def _models(node: Any, ctx: Ctx, base: pathlib.Path) -> tuple[ModelEntry, ...]:
         if ckpt is None and not trainable and steps is not None:
             raise c.child("steps").error(f"{name} has nothing to train (an analytic baseline)", value=steps,
                                          allowed="no steps for a baseline")
+        only = None if m.get("datasets") is None else _dataset_list(m["datasets"], c.child("datasets"), dataset_names)
         out.append(ModelEntry(label=str(label), model=name, config=preset, steps=steps,
                               overrides=tuple(sorted((str(k), v) for k, v in over.items())), checkpoint=ckpt,
-                              outputs=model_outputs(probe), trainable=trainable))
+                              outputs=model_outputs(probe), trainable=trainable, datasets=only))
     return tuple(out)
 
 
@@ -457,7 +488,7 @@ def _params(cls: type, node: Any, ctx: Ctx) -> Any:
         raise ctx.error(str(e), allowed=", ".join(f"{k}={getattr(defaults, k)!r}" for k in fields_)) from None
 
 
-def _evaluators(node: Any, ctx: Ctx) -> tuple[EvaluatorEntry, ...]:
+def _evaluators(node: Any, ctx: Ctx, dataset_names: tuple[str, ...]) -> tuple[EvaluatorEntry, ...]:
     if not isinstance(node, Mapping) or not node:
         raise ctx.error("expected a non-empty mapping of evaluator names", value=node,
                         allowed=", ".join(EVALUATORS.names()))
@@ -467,6 +498,10 @@ def _evaluators(node: Any, ctx: Ctx) -> tuple[EvaluatorEntry, ...]:
         if name not in EVALUATORS:
             raise c.error("unknown evaluator", value=name, allowed=", ".join(EVALUATORS.names()))
         cls = EVALUATORS.get(name)
+        params = dict(params) if isinstance(params, Mapping) else params
+        only = None
+        if isinstance(params, dict) and EVALUATOR_DATASETS_KEY in params:
+            only = _dataset_list(params.pop(EVALUATOR_DATASETS_KEY), c.child(EVALUATOR_DATASETS_KEY), dataset_names)
         out.append(EvaluatorEntry(str(name), _params(cls.Params, params, c),
-                                  frozenset(str(getattr(o, "value", o)) for o in cls.needs)))
+                                  frozenset(str(getattr(o, "value", o)) for o in cls.needs), datasets=only))
     return tuple(out)

@@ -14,7 +14,10 @@ its training preset's batch size, ``models.trainer.TRAIN_PRESETS``) on the datas
 * ``warm`` — the same loader ``--warm-steps`` steps later, after every scene has been read once (the
   warm-up steps in between are not counted; ``miss`` says how many records warm steps still read).
 * ``fb``   — forward + loss + backward + optimiser step of one batch alone, repeated (``--repeats``), the floor
-  a step can reach.
+  a step can reach;
+* per precision (fp32, and bf16 under ``torch.autocast`` where the CPU has native bf16: AVX-512-BF16 or AMX; issue
+  25): that step (``step``) and the forward alone without gradients (``fwd``, what inference pays), s per batch and
+  samples/s, printed as a second table with the ratio step / forward.
 
 Columns: ``s/step`` (median), ``data%`` (median share of the step spent waiting for the batch), ``samples/s``
 (batch size / s/step), ``x fb`` (s/step over the forward + backward alone), ``read/b`` and ``make/b`` (seconds a
@@ -177,9 +180,47 @@ def measure(name: str, data: str, config: str, *, workers: int, cache: str, cold
             torch.cuda.synchronize()
         times.append(time.perf_counter() - t)
     out["fb_s"] = statistics.median(times[1:])
+    out["precision"] = precision_rows(model, opt, batch, seed, repeats, dev)
     for k in ("ref", "cold", "warm"):
         if out.get(k):
             out[k]["x_fb"] = out[k]["s_per_step"] / out["fb_s"]
+    return out
+
+
+def _timed(fn: Any, repeats: int, dev: torch.device) -> float:
+    """Median seconds of ``fn()`` over ``repeats`` runs after one warm-up."""
+    times = []
+    for _ in range(repeats + 1):
+        t = time.perf_counter()
+        fn()
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times[1:])
+
+
+def precision_rows(model: Any, opt: torch.optim.Optimizer, batch: dict[str, Any], seed: int, repeats: int,
+                   dev: torch.device) -> dict[str, dict[str, float]]:
+    """{precision: {"step_s", "fwd_s"}}: one training step (forward + loss + backward + update) and the forward
+    alone (no gradients) on ``batch``, in fp32 and, where the CPU has native bf16, under bf16 autocast."""
+    from graspfactory.models.precision import cpu_features
+
+    flags = set(cpu_features()["flags"])
+    precisions = ["fp32"] + (["bf16"] if dev.type == "cuda" or {"avx512_bf16", "amx_bf16"} & flags else [])
+    out = {}
+    for p in precisions:
+        def ctx(p: str = p) -> Any:
+            return torch.autocast(dev.type, dtype=torch.bfloat16, enabled=p == "bf16")
+
+        def step(ctx: Any = ctx) -> None:
+            with ctx():
+                _step(model, opt, batch, seed, 0)
+
+        def fwd(ctx: Any = ctx) -> None:
+            with torch.no_grad(), ctx():
+                model(batch)
+
+        out[p] = {"step_s": _timed(step, repeats, dev), "fwd_s": _timed(fwd, repeats, dev)}
     return out
 
 
@@ -204,6 +245,15 @@ def format_rows(r: dict[str, Any]) -> list[str]:
     return lines
 
 
+def format_precision(r: dict[str, Any]) -> list[str]:
+    B = r["batch_size"]
+    return [f"{r['model']:<17} {r['config']:<5} {p:<5} {B:>3} {v['step_s']:8.3f} {B / v['step_s']:9.1f} "
+            f"{v['fwd_s']:8.4f} {B / v['fwd_s']:9.1f} {v['step_s'] / v['fwd_s']:6.1f}"
+            for p, v in r.get("precision", {}).items()]
+
+
+PRECISION_HEADER = (f"{'model':<17} {'cfg':<5} {'prec':<5} {'B':>3} {'step s':>8} {'samples/s':>9} {'fwd s':>8} "
+                    f"{'fwd sm/s':>9} {'x fwd':>6}")
 HEADER = (f"{'model':<17} {'cfg':<5} {'path':<5} {'B':>3} {'sampler':<7} {'s/step':>8} {'data%':>6} {'samples/s':>9} "
           f"{'fb s':>8} {'x fb':>5} {'read/b':>7} {'make/b':>7} {'miss':>5} {'n':>4}")
 
@@ -245,6 +295,11 @@ def main(argv: list[str] | None = None) -> int:
         for line in format_rows(r):
             print(line)
         sys.stdout.flush()
+    print("\n# one batch: a training step and the forward alone, per precision")
+    print(PRECISION_HEADER)
+    for r in rows:
+        for line in format_precision(r):
+            print(line)
     info["load_after"] = os.getloadavg()
     print(f"# load after {' '.join(f'{x:.1f}' for x in info['load_after'])}")
     if args.json:

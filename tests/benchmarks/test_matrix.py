@@ -74,7 +74,8 @@ def test_content_hash_follows_the_resolved_scene_spec(tmp_path) -> None:
     assert d.dataset("pile").train.key != d.dataset("pile").test.key == a.dataset("pile").test.key
 
 
-@pytest.mark.parametrize("name", ["smoke.yaml", "quick.yaml", "vgn-sim.yaml", "graspnet-ap.yaml", "suction.yaml"])
+@pytest.mark.parametrize("name", ["smoke.yaml", "quick.yaml", "vgn-sim.yaml", "graspnet-ap.yaml", "suction.yaml",
+                                  "reference.yaml", "reference-scaling.yaml"])
 def test_shipped_matrices_load(name: str) -> None:
     from _runner_support import ROOT
     path = ROOT / "benchmarks" / "matrices" / name
@@ -82,3 +83,53 @@ def test_shipped_matrices_load(name: str) -> None:
     m = load_matrix(path)
     planned, _ = m.cells()
     assert planned
+
+
+def test_datasets_restrict_models_and_evaluators(tmp_path) -> None:
+    extra = f"  other:\n    spec: {_support_quick()}\n    scenes: 1\n    split: test\n"
+    text = matrix_yaml(evaluators="top_score: {datasets: [pile]}\n  latency: {repeats: 2}",
+                       models="random: {}\n  vgn: {steps: 1, datasets: [pile]}", extra_dataset=extra)
+    m = _load(tmp_path, text)  # 'other' has no training data: fine, vgn does not run there
+    planned, dropped = m.cells()
+    cells = {(c.dataset, c.model, c.evaluator) for c in planned}
+    assert cells == {("pile", "random", "top_score"), ("pile", "random", "latency"), ("pile", "vgn", "top_score"),
+                     ("pile", "vgn", "latency"), ("other", "random", "latency")}
+    why = {(d["dataset"], d["model"], d["evaluator"]): d["reason"] for d in dropped}
+    assert why[("other", "vgn", "latency")] == "vgn runs on pile only (models.vgn.datasets)"
+    assert why[("other", "random", "top_score")] == "top_score runs on pile only (evaluators.top_score.datasets)"
+    assert m.evaluator("top_score").params == type(m.evaluator("top_score").params)()  # not a parameter
+    # without a restriction the content hash is what it was (results directories of shipped matrices stay valid)
+    plain = _load(tmp_path, matrix_yaml(), "plain.yaml").to_dict()
+    assert "datasets" not in plain["models"][0] and "datasets" not in plain["evaluators"][0]
+    with pytest.raises(SpecError, match=r"models\.vgn\.datasets\[0\]: got 'nosuch': unknown dataset; allowed: pile, other"):
+        _load(tmp_path, text.replace("datasets: [pile]}\n", "datasets: [nosuch]}\n", 1).replace(
+            "vgn: {steps: 1, datasets: [pile]}", "vgn: {steps: 1, datasets: [nosuch]}"), "bad.yaml")
+
+
+def test_reference_matrix_plans_with_list(tmp_path) -> None:
+    """`bench benchmarks/matrices/reference.yaml --list` plans the reference run without generating or training:
+    every learned model on the datasets of its papers' metric, each learned model with a validation split and a
+    stopping rule."""
+    import json
+    import subprocess
+    import sys
+
+    from _runner_support import ROOT
+    path = ROOT / "benchmarks" / "matrices" / "reference.yaml"
+    r = subprocess.run([sys.executable, "-m", "graspfactory.factory", "bench", str(path), "--out", str(tmp_path / "r"),
+                        "--list", "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = json.loads(r.stdout)
+    planned = {(c["dataset"], c["model"], c["evaluator"]) for c in rows if c["status"] != "dropped"}
+    for model in ("vgn", "contact_graspnet", "cgt"):
+        assert {("pile", model, "clutter_removal"), ("packed", model, "clutter_removal")} <= planned
+    assert {("tabletop", m, "graspnet_ap") for m in ("contact_graspnet", "cgt", "sgsin", "oracle")} <= planned
+    assert {("tabletop", m, "rectangle") for m in ("grconvnet", "transcnn")} <= planned
+    assert ("tabletop", "sgsin", "suction_ap") in planned and ("pile", "random", "clutter_removal") in planned
+    assert not (tmp_path / "r" / "cells").exists()  # planning writes no cell
+    m = load_matrix(path)
+    assert len(m.seeds) == 3 and m.evaluator("clutter_removal").params.rounds >= 50
+    for mo in m.models:
+        if mo.trainable:
+            over = dict(mo.overrides)
+            assert over["val_fraction"] > 0 and over["patience"] > 0 and over["max_minutes"] > 0, mo.label
