@@ -156,7 +156,7 @@ def predictions_to_dict(pred: Predictions) -> dict[str, Any]:
             "stats": dict(getattr(pred, "stats", {}))}
 
 
-def _model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
+def model_for_predict(run: str) -> tuple[Any, dict[str, Any]]:
     """A trained run (directory or checkpoint), or the registry name of an analytic baseline."""
     from graspfactory.models.trainer import load_model
 
@@ -180,7 +180,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from graspfactory.models.trainer import CheckpointError
 
     try:
-        model, ck = _model_for_predict(args.run_dir)
+        model, ck = model_for_predict(args.run_dir)
         ds = open_source(args.data)
         if not 0 <= args.scene < len(ds):
             raise IndexError(f"--scene {args.scene} out of range: the dataset has {len(ds)} scenes")

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from graspfactory.models.base import Observation, Predictions
-from graspfactory.models.baselines.antipodal import AntipodalBaseline, AntipodalConfig, _perpendicular_basis
+from graspfactory.models.baselines.antipodal import AntipodalBaseline, AntipodalConfig, perpendicular_basis
 from graspfactory.models.baselines.geometry import (
     antipodal_quality,
     collides_with_cloud,
@@ -43,7 +43,7 @@ class ReferenceAntipodal(AntipodalBaseline):
             centre = 0.5 * (P[i] + P[j])
             closing = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
             width = float(np.linalg.norm(P[j] - P[i]))
-            u, v = _perpendicular_basis(closing)
+            u, v = perpendicular_basis(closing)
             ang = np.linspace(0, 2 * np.pi, c.num_approaches, endpoint=False)
             apps = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
             apps = apps[np.argsort(apps[:, 2])]  # most downward (from above) first
@@ -82,7 +82,7 @@ def _inferred_hands(self: ReferenceAntipodal, P: np.ndarray, Nrm: np.ndarray, tr
     centre0 = P[i] + (c.grasp_depth - (z_hi)) * a  # fingertips (z = z_hi) grasp_depth past the surface
     # 0.2 m covers every gripper box corner (palm corners ≈ 0.15 m from the centre, + the re-centring shift)
     near = P[tree.query_ball_point(centre0, 0.2)]
-    u, v = _perpendicular_basis(a)
+    u, v = perpendicular_basis(a)
     L = (near - centre0) @ np.stack([u, v, a], axis=1)  # (n, 3) in the (u, v, a) frame
     band = (L[:, 2] >= z_lo) & (L[:, 2] <= z_hi) & (np.hypot(L[:, 0], L[:, 1]) < c.max_opening / 2 + fh[1])
     Lb = L[band]

@@ -61,7 +61,8 @@ ANTIPODAL_PRESETS = {"lite": AntipodalConfig(), "full": AntipodalConfig(preset="
                                                                        num_approaches=12, max_grasps=200)}
 
 
-def _perpendicular_basis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def perpendicular_basis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (3,) float64 that complete the unit axis ``x`` (3,) to an orthonormal frame."""
     ref = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = np.cross(x, ref)
     u /= np.linalg.norm(u)
@@ -305,7 +306,7 @@ def _antipodal_hands(self: AntipodalBaseline, P: np.ndarray, Nrm: np.ndarray, si
         centre = 0.5 * (P[i] + P[j])
         closing = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
         width = float(np.linalg.norm(P[j] - P[i]))
-        u, v = _perpendicular_basis(closing)
+        u, v = perpendicular_basis(closing)
         apps = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
         apps = apps[np.argsort(apps[:, 2])]  # most downward (from above) first
         apps = apps[: np.searchsorted(apps[:, 2] > 0.2, True)]  # never from below the table

@@ -43,11 +43,11 @@ def _predict(run: str, url: str, scene: int, view: int, precision: str) -> tuple
     """The run's (or baseline's) predicted grasps for the scene, and a label naming the run."""
     from graspfactory.factory.store import open_dataset
     from graspfactory.models.base import Observation
-    from graspfactory.models.cli import _model_for_predict
+    from graspfactory.models.cli import model_for_predict
     from graspfactory.models.precision import predict_with_plan
     from graspfactory.reports.viewer.scene import prediction_layer
 
-    model, ck = _model_for_predict(run)
+    model, ck = model_for_predict(run)
     rec = open_dataset(url).by_scene_index(scene)
     if rec.views.num_views and not 0 <= view < rec.views.num_views:
         raise ViewUsageError(f"--view {view} out of range: the scene has {rec.views.num_views} views")

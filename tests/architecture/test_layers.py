@@ -115,3 +115,23 @@ def test_no_product_module_imports_the_perf_scripts(graph: dict[str, list[L.Impo
     bad = [f"{m}:{i.line} imports {i.imported}" for m, imps in graph.items() for i in imps
            if (i.imported == perf or i.imported.startswith(perf + ".")) and not m.startswith(perf)]
     assert not bad, "product modules importing the perf scripts:\n" + "\n".join(sorted(bad))
+
+
+def test_no_private_name_crosses_a_package() -> None:
+    """A ``_name`` is private to its package: importing it from another package makes it a hidden public API."""
+    import ast
+
+    mods = L.modules()
+
+    def package(name: str) -> str:  # a package is its own; a module belongs to its parent
+        return name if name in mods and mods[name].name == "__init__.py" else name.rsplit(".", 1)[0]
+
+    bad = []
+    for m, p in mods.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("graspfactory.")):
+                continue
+            for a in node.names:
+                if a.name.startswith("_") and not a.name.startswith("__") and package(node.module) != package(m):
+                    bad.append(f"{m}:{node.lineno} imports {a.name} from {node.module}")
+    assert not bad, "private names imported across packages:\n" + "\n".join(sorted(bad))
