@@ -1,4 +1,5 @@
-"""Write a whole report: ``report.md``, ``tables/<name>.csv`` and ``.tex``, ``figures/<name>.png`` and ``.svg``,
+"""Write a whole report: ``report.md``, ``headline.md`` (models × primary metrics, :mod:`.headline`),
+``tables/<name>.csv`` and ``.tex``, ``figures/<name>.png`` and ``.svg``,
 ``index.html`` and ``scenes/<dataset>.html`` (one stored scene of each dataset the results name, drawn by the 3-D
 viewer as a self-contained page) — from one or more result sets (pooled: mean ± std over seeds and runs), optionally with
 delta tables against labelled baselines (``--compare LABEL=DIR``).
@@ -19,6 +20,8 @@ import jinja2
 
 from graspfactory.benchmarks.results import ResultsError, ResultSet, open_results
 from graspfactory.reports.figures import make_all, save
+from graspfactory.reports.headline import headline_table
+from graspfactory.reports.papers import with_papers
 from graspfactory.reports.provenance import Provenance, summarize
 from graspfactory.reports.render import csv as csv_r
 from graspfactory.reports.render import html as html_r
@@ -106,14 +109,14 @@ def parse_compare(specs: Sequence[str]) -> list[tuple[str, str]]:
 
 
 def _tables(sets: Sequence[ResultSet], names: Sequence[str] | None,
-            compare: Sequence[tuple[str, Sequence[ResultSet]]]) -> tuple[list[BuiltTable], list[str]]:
+            compare: Sequence[tuple[str, Sequence[ResultSet]]], papers: bool = True) -> tuple[list[BuiltTable], list[str]]:
     if names:
         for n in names:
             TABLES.get(n)  # unknown name: RegistryError listing the known tables
     tables, skipped = build_all(sets, names)
     out: list[BuiltTable] = []
     for t in tables:
-        out.append(t)
+        out.append(with_papers(t) if papers else t)
         for label, base in compare:
             out.append(delta_table(t, build_table(TABLES.get(t.name), base), label))
     return out, skipped
@@ -173,10 +176,11 @@ def scene_pages(sets: Sequence[ResultSet], write: Any, notes: list[str]) -> list
 
 def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, formats: Sequence[str] | None = None,
                  tables: Sequence[str] | None = None, compare: Sequence[str] = (),
-                 now: _dt.datetime | None = None, scenes: bool = True) -> ReportFiles:
+                 now: _dt.datetime | None = None, scenes: bool = True, papers: bool = True) -> ReportFiles:
     """Render ``results`` (urls or opened sets) into ``out``. Raises ``ResultsError`` for a bad results dir or
     option, ``RegistryError`` for an unknown table name. ``scenes``: with the HTML page, also write and link one
-    3-D scene page per dataset (:func:`scene_pages`)."""
+    3-D scene page per dataset (:func:`scene_pages`). ``papers``: print each paper's own published figure beside
+    ours (:mod:`graspfactory.reports.papers`)."""
     fmts = parse_formats(formats)
     pairs = parse_compare(compare)
     sets = [r if isinstance(r, ResultSet) else open_results(str(r)) for r in results]
@@ -186,7 +190,7 @@ def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, fo
     outp = pathlib.Path(out)
     outp.mkdir(parents=True, exist_ok=True)
     rep = ReportFiles(out=outp)
-    built, skipped = _tables(sets, tables, base)
+    built, skipped = _tables(sets, tables, base, papers)
     rep.notes += skipped
     prov = [summarize(rs) for rs in sets]
 
@@ -216,6 +220,8 @@ def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, fo
             write(f"tables/{t.name}.csv", csv_r.render_table(t))
         if "tex" in fmts:
             write(f"tables/{t.name}.tex", tex_r.render_table(t))
+    if "md" in fmts and not tables:
+        write("headline.md", md_r.render_table(headline_table(sets)))
     if "md" in fmts:
         write("report.md", render_markdown(built, skipped, prov, figures=sorted(figs) if "png" in fmts else (),
                                            figure_notes=fig_notes))

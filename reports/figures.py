@@ -10,6 +10,8 @@ Raw tables the figures read (names and columns are tried in order; see ``docs/BE
   ``mu`` (one row per view × k × mu, or already averaged), or wide: ``k``, ``p_mu_0.2`` ... ``p_mu_1.2``;
 * ``contact_coverage`` cells: ``success_coverage`` | ``coverage_curve`` with ``coverage``, ``success``;
 * any cell: ``train_metrics`` | ``trainer_metrics`` | ``history`` with ``step`` | ``epoch`` and numeric metrics;
+* ``clutter_removal`` cells of trained models, for ``data_scaling``: the long-form ``gsr`` / ``dr`` rows and the
+  training-set size of each cell (:func:`train_scenes`: cell provenance ``train_scenes`` | ``train_data_hash``);
 * ``clutter_removal`` cells: ``round_views`` (``round``, ``height``, ``width``, ``depth`` as a flat list of
   H×W floats, optionally ``xmin xmax ymin ymax`` in metres, world frame) and ``attempts`` (``round``,
   ``held`` | ``success``, and ``x``, ``y`` in metres or ``u``, ``v`` in pixels of that picture).
@@ -18,7 +20,8 @@ Raw tables the figures read (names and columns are tried in order; see ``docs/BE
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -28,7 +31,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from graspfactory.benchmarks.results import ResultSet
+from graspfactory.benchmarks.results import Cell, ResultSet
 from graspfactory.factory.core.registry import Registry
 
 #: Print-friendly defaults (applied per figure with rc_context).
@@ -308,6 +311,80 @@ def clutter_rounds(sets: Sequence[ResultSet], max_rounds: int = 6) -> FigureResu
         ax.set_visible(False)
     fig.suptitle(f"{cell.model} on {cell.dataset} (seed {cell.seed}): green ○ held, red × failed")
     res.figures["clutter_rounds"] = fig
+    return res
+
+
+_TRAIN_N = re.compile(r"-n(\d+)$")
+
+
+def _matrix_train_scenes(rs: ResultSet, dataset: str) -> int | None:
+    ds = rs.meta.get("matrix", {}).get("datasets", {})
+    items = ds.items() if isinstance(ds, Mapping) else ((d.get("name"), d) for d in ds if isinstance(d, Mapping))
+    for name, d in items:
+        train = d.get("train") if isinstance(d, Mapping) and str(name) == dataset else None
+        if isinstance(train, Mapping) and train.get("scenes"):
+            return int(train["scenes"])
+    return None
+
+
+def train_scenes(cell: Cell, rs: ResultSet) -> int | None:
+    """How many scenes the cell's model was trained on, from stored results only: the cell's provenance
+    ``train_scenes`` when recorded, else the scene count in its ``train_data_hash`` (``<spec hash>-n<scenes>``, the
+    key of a generated training part), else the matrix's ``datasets[<dataset>].train.scenes``. ``None`` for a cell
+    whose model was not trained by the run (a baseline, a given checkpoint)."""
+    p = cell.provenance
+    if p.get("train_scenes"):
+        return int(p["train_scenes"])
+    if not (p.get("train_data_hash") or p.get("train_key") or p.get("train_run_dir")):
+        return None
+    m = _TRAIN_N.search(str(p.get("train_data_hash", "")))
+    return int(m.group(1)) if m else _matrix_train_scenes(rs, cell.dataset)
+
+
+def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
+    """Clutter-removal GSR and DR (%) of trained models per cell: columns model, scene, train_scenes, seed,
+    metric (``GSR`` | ``DR``), value."""
+    out = []
+    names = {"gsr": "GSR", "grasp_success_rate": "GSR", "dr": "DR", "declutter_rate": "DR"}
+    for rs in sets:
+        t = rs.table
+        t = t[(t["evaluator"] == "clutter_removal") & t["metric"].isin(names) & (t["split"] == "all")]
+        for c in rs.cells:
+            n = train_scenes(c, rs) if c.status == "ok" and c.evaluator == "clutter_removal" else None
+            if n is None:
+                continue
+            for r in t[t["cell"] == c.cell_id].itertuples(index=False):
+                out.append({"model": str(r.model), "scene": str(r.scene), "train_scenes": n, "seed": int(r.seed),
+                            "metric": names[r.metric], "value": 100.0 * float(r.value)})
+    cols = ["model", "scene", "train_scenes", "seed", "metric", "value"]
+    return pd.DataFrame(out, columns=cols).drop_duplicates()
+
+
+@FIGURES.register("data_scaling")
+def data_scaling(sets: Sequence[ResultSet]) -> FigureResult:
+    """GSR and DR (%) against training scenes (log x), mean ± std over seeds, one line per model and scene, for
+    every model whose clutter-removal cells were trained on at least two dataset sizes."""
+    res = FigureResult()
+    d = scaling_frame(sets)
+    sizes = d.groupby(["model", "scene"])["train_scenes"].nunique() if len(d) else pd.Series(dtype=int)
+    lines = sorted(sizes[sizes >= 2].index, key=lambda ms: (ms[0], _scene_order(ms[1])))
+    if not lines:
+        res.notes.append("figure data_scaling: not drawn — no model has clutter_removal cells trained on two or "
+                         "more training-set sizes (cell provenance train_scenes | train_data_hash -n<scenes>)")
+        return res
+    fig = _new(7.0, 2.8)
+    axes = fig.subplots(1, 2)
+    for ax, metric in zip(axes, ("GSR", "DR"), strict=True):
+        for model, scene in lines:
+            g = d[(d["model"] == model) & (d["scene"] == scene) & (d["metric"] == metric)]
+            g = g.groupby("train_scenes")["value"]
+            x, mean, std = g.mean().index.to_numpy(), g.mean().to_numpy(), np.nan_to_num(g.std(ddof=1).to_numpy())
+            ax.errorbar(x, mean, yerr=std, marker="o", capsize=3, label=f"{model} ({scene})")
+        ax.set_xscale("log")
+        ax.set(xlabel="training scenes", ylabel=f"{metric} (%)", ylim=(0, 105))
+    axes[-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.suptitle("Clutter removal against training data: mean ± std over seeds")
+    res.figures["data_scaling"] = fig
     return res
 
 

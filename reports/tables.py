@@ -267,12 +267,12 @@ class _Notes:
         for k, v in self.notes.items():
             if v == reason:
                 return k
-        k = _letter(len(self.notes))
+        k = footnote_letter(len(self.notes))
         self.notes[k] = reason
         return k
 
 
-def _letter(i: int) -> str:
+def footnote_letter(i: int) -> str:
     s = ""
     i += 1
     while i:

@@ -42,7 +42,7 @@ TABLE_TEMPLATE = _ENV.from_string("""\
 _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
             "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "<": r"\textless{}",
             ">": r"\textgreater{}", "±": r"$\pm$", "—": r"\textemdash{}", "–": r"\textendash{}", "×": r"$\times$",
-            "μ": r"$\mu$"}
+            "μ": r"$\mu$", "ε": r"$\varepsilon$", "→": r"$\rightarrow$"}
 _SPECIAL_RE = re.compile("|".join(re.escape(k) for k in _SPECIAL))
 
 
