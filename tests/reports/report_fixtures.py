@@ -69,3 +69,29 @@ def make_results(url: str) -> str:
                    count=50)
     w.consolidate()
     return url
+
+
+#: data-scaling fixture: training scenes → per-seed (GSR, DR) of vgn on pile; means 50/60/80 % GSR, 30/50/70 % DR
+SCALING = {100: [(0.4, 0.2), (0.6, 0.4)], 300: [(0.6, 0.5), (0.6, 0.5)], 1000: [(0.7, 0.6), (0.9, 0.8)]}
+
+
+def make_scaling_results(url: str) -> str:
+    """vgn trained on 100 / 300 / 1000 scenes (datasets ``pile-n<N>``, the size in each cell's ``train_data_hash``
+    as the runner records it), scored on pile clutter removal with two seeds; an untrained ``random`` baseline."""
+    datasets = {f"pile-n{n}": {"scene": "pile", "train": {"scenes": n}} for n in SCALING}
+    w = ResultsWriter.create(url, matrix={"name": "scaling", "datasets": datasets}, matrix_hash="m2")
+    for n, per_seed in SCALING.items():
+        ds = f"pile-n{n}"
+        for seed, (gsr, dr) in enumerate(per_seed):
+            cid = cell_id(ds, "vgn", "lite", seed, "clutter_removal")
+            rows = [{**_row(cid, "pile", "vgn", seed, "clutter_removal", m, v), "dataset": ds, "cell": cid}
+                    for m, v in (("gsr", gsr), ("dr", dr))]
+            prov = {"git": "abc123", "train_key": f"k{n}{seed}", "train_data_hash": f"aaaaaaaaaaaa1111-n{n}"}
+            w.write_cell(Cell(cid, ds, "vgn", "lite", seed, "clutter_removal", "ok", wall_s=1.0, provenance=prov), rows)
+        cid = cell_id(ds, "random", "lite", 0, "clutter_removal")
+        rows = [{**_row(cid, "pile", "random", 0, "clutter_removal", m, 0.1), "dataset": ds, "cell": cid}
+                for m in ("gsr", "dr")]
+        w.write_cell(Cell(cid, ds, "random", "lite", 0, "clutter_removal", "ok", wall_s=1.0,
+                          provenance={"git": "abc123"}), rows)
+    w.consolidate()
+    return url

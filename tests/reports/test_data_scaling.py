@@ -1,0 +1,58 @@
+"""The data-scaling figure: GSR and DR of one model against its training scenes (log x), mean ± std over seeds,
+from stored results only — the size from each cell's provenance (``train_scenes``, else the ``-n<scenes>`` of its
+``train_data_hash``, else the matrix's ``train.scenes``); untrained baselines are left out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from report_fixtures import SCALING, make_scaling_results
+
+from graspfactory.benchmarks.results import Cell, open_results
+from graspfactory.reports.figures import data_scaling, scaling_frame, train_scenes
+
+
+@pytest.fixture
+def scaling(tmp_path):
+    return open_results(make_scaling_results(str(tmp_path / "scaling")))
+
+
+def test_frame_holds_trained_cells_with_their_size(scaling) -> None:
+    d = scaling_frame([scaling])
+    assert set(d["model"]) == {"vgn"}                                  # random has no training provenance
+    assert sorted(d["train_scenes"].unique()) == [100, 300, 1000]
+    gsr = d[d["metric"] == "GSR"].groupby("train_scenes")["value"].mean()
+    assert gsr.to_dict() == pytest.approx({100: 50.0, 300: 60.0, 1000: 80.0})
+
+
+def test_figure_draws_mean_and_std_on_log_x(scaling) -> None:
+    res = data_scaling([scaling])
+    assert not res.notes
+    fig = res.figures["data_scaling"]
+    gsr_ax, dr_ax = fig.axes[:2]
+    assert gsr_ax.get_xscale() == "log" and gsr_ax.get_xlabel() == "training scenes"
+    line = gsr_ax.lines[0]
+    assert list(line.get_xdata()) == [100, 300, 1000]
+    assert np.allclose(line.get_ydata(), [50.0, 60.0, 80.0])
+    assert np.allclose(dr_ax.lines[0].get_ydata(), [30.0, 50.0, 70.0])
+    # error bars: sample std over the two seeds (100 scenes: GSR 40 / 60 -> 14.14)
+    bars = gsr_ax.collections[0].get_segments()
+    lo, hi = bars[0][:, 1]
+    assert hi - lo == pytest.approx(2 * np.std([40.0, 60.0], ddof=1))
+    assert len(SCALING) == len(bars)
+
+
+def test_one_size_gives_a_note(result_set) -> None:
+    res = data_scaling([result_set])
+    assert not res.figures and "data_scaling: not drawn" in res.notes[0]
+
+
+def test_train_scenes_precedence(scaling) -> None:
+    base = {"train_key": "k"}
+    c = Cell("x", "pile-n300", "vgn", "lite", 0, "clutter_removal", "ok")
+    assert train_scenes(c, scaling) is None                                         # not trained by the run
+    assert train_scenes(Cell(**{**c.to_dict(), "provenance": {**base, "train_scenes": 7,
+                                                                "train_data_hash": "h-n9"}}), scaling) == 7
+    assert train_scenes(Cell(**{**c.to_dict(), "provenance": {**base, "train_data_hash": "h-n9"}}), scaling) == 9
+    # an existing training dataset's key has no count: the matrix's train.scenes answers
+    assert train_scenes(Cell(**{**c.to_dict(), "provenance": {**base, "train_data_hash": "abc"}}), scaling) == 300
