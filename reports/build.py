@@ -28,6 +28,7 @@ from graspfactory.reports.render import html as html_r
 from graspfactory.reports.render import latex as tex_r
 from graspfactory.reports.render import markdown as md_r
 from graspfactory.reports.render.markdown import md_escape
+from graspfactory.reports.scaling import by_training_size
 from graspfactory.reports.tables import TABLES, BuiltTable, build_all, build_table, delta_table
 
 FORMATS = ("md", "csv", "tex", "html", "png", "svg")
@@ -113,12 +114,13 @@ def _tables(sets: Sequence[ResultSet], names: Sequence[str] | None,
     if names:
         for n in names:
             TABLES.get(n)  # unknown name: RegistryError listing the known tables
+    sets = [by_training_size(rs) for rs in sets]  # a row per training-set size where a model has several
     tables, skipped = build_all(sets, names)
     out: list[BuiltTable] = []
     for t in tables:
         out.append(with_papers(t) if papers else t)
         for label, base in compare:
-            out.append(delta_table(t, build_table(TABLES.get(t.name), base), label))
+            out.append(delta_table(t, build_table(TABLES.get(t.name), [by_training_size(b) for b in base]), label))
     return out, skipped
 
 

@@ -11,7 +11,7 @@ Raw tables the figures read (names and columns are tried in order; see ``docs/BE
 * ``contact_coverage`` cells: ``success_coverage`` | ``coverage_curve`` with ``coverage``, ``success``;
 * any cell: ``train_metrics`` | ``trainer_metrics`` | ``history`` with ``step`` | ``epoch`` and numeric metrics;
 * ``clutter_removal`` cells of trained models, for ``data_scaling``: the long-form ``gsr`` / ``dr`` rows and the
-  training-set size of each cell (:func:`train_scenes`: cell provenance ``train_scenes`` | ``train_data_hash``);
+  training-set size of each cell (:func:`graspfactory.reports.scaling.train_scenes`);
 * ``clutter_removal`` cells: ``round_views`` (``round``, ``height``, ``width``, ``depth`` as a flat list of
   H×W floats, optionally ``xmin xmax ymin ymax`` in metres, world frame) and ``attempts`` (``round``,
   ``held`` | ``success``, and ``x``, ``y`` in metres or ``u``, ``v`` in pixels of that picture).
@@ -20,8 +20,7 @@ Raw tables the figures read (names and columns are tried in order; see ``docs/BE
 from __future__ import annotations
 
 import io
-import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -31,8 +30,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from graspfactory.benchmarks.results import Cell, ResultSet
+from graspfactory.benchmarks.results import ResultSet
 from graspfactory.factory.core.registry import Registry
+from graspfactory.reports.scaling import scaling_frame
 
 #: Print-friendly defaults (applied per figure with rc_context).
 RC = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8, "figure.dpi": 100,
@@ -312,52 +312,6 @@ def clutter_rounds(sets: Sequence[ResultSet], max_rounds: int = 6) -> FigureResu
     fig.suptitle(f"{cell.model} on {cell.dataset} (seed {cell.seed}): green ○ held, red × failed")
     res.figures["clutter_rounds"] = fig
     return res
-
-
-_TRAIN_N = re.compile(r"-n(\d+)$")
-
-
-def _matrix_train_scenes(rs: ResultSet, dataset: str) -> int | None:
-    ds = rs.meta.get("matrix", {}).get("datasets", {})
-    items = ds.items() if isinstance(ds, Mapping) else ((d.get("name"), d) for d in ds if isinstance(d, Mapping))
-    for name, d in items:
-        train = d.get("train") if isinstance(d, Mapping) and str(name) == dataset else None
-        if isinstance(train, Mapping) and train.get("scenes"):
-            return int(train["scenes"])
-    return None
-
-
-def train_scenes(cell: Cell, rs: ResultSet) -> int | None:
-    """How many scenes the cell's model was trained on, from stored results only: the cell's provenance
-    ``train_scenes`` when recorded, else the scene count in its ``train_data_hash`` (``<spec hash>-n<scenes>``, the
-    key of a generated training part), else the matrix's ``datasets[<dataset>].train.scenes``. ``None`` for a cell
-    whose model was not trained by the run (a baseline, a given checkpoint)."""
-    p = cell.provenance
-    if p.get("train_scenes"):
-        return int(p["train_scenes"])
-    if not (p.get("train_data_hash") or p.get("train_key") or p.get("train_run_dir")):
-        return None
-    m = _TRAIN_N.search(str(p.get("train_data_hash", "")))
-    return int(m.group(1)) if m else _matrix_train_scenes(rs, cell.dataset)
-
-
-def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
-    """Clutter-removal GSR and DR (%) of trained models per cell: columns model, scene, train_scenes, seed,
-    metric (``GSR`` | ``DR``), value."""
-    out = []
-    names = {"gsr": "GSR", "grasp_success_rate": "GSR", "dr": "DR", "declutter_rate": "DR"}
-    for rs in sets:
-        t = rs.table
-        t = t[(t["evaluator"] == "clutter_removal") & t["metric"].isin(names) & (t["split"] == "all")]
-        for c in rs.cells:
-            n = train_scenes(c, rs) if c.status == "ok" and c.evaluator == "clutter_removal" else None
-            if n is None:
-                continue
-            for r in t[t["cell"] == c.cell_id].itertuples(index=False):
-                out.append({"model": str(r.model), "scene": str(r.scene), "train_scenes": n, "seed": int(r.seed),
-                            "metric": names[r.metric], "value": 100.0 * float(r.value)})
-    cols = ["model", "scene", "train_scenes", "seed", "metric", "value"]
-    return pd.DataFrame(out, columns=cols).drop_duplicates()
 
 
 @FIGURES.register("data_scaling")

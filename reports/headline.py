@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from graspfactory.benchmarks.results import ResultSet, open_results
 from graspfactory.reports.papers import column_name
 from graspfactory.reports.render import markdown as md_r
+from graspfactory.reports.scaling import by_training_size
 from graspfactory.reports.tables import (
     NOT_APPLICABLE,
     TABLES,
@@ -25,6 +26,7 @@ from graspfactory.reports.tables import (
     Stat,
     build_table,
     footnote_letter,
+    natural_key,
 )
 
 #: (table, metric labels without unit): the headline's columns, in order.
@@ -62,14 +64,16 @@ def _by_model(bt: BuiltTable, col: BuiltColumn) -> list[tuple[str, str, BuiltCol
 
 
 def headline_table(sets: Sequence[ResultSet]) -> BuiltTable:
-    """Models × headline metrics, every value a cell of a report table (mean ± std over seeds; best as there)."""
+    """Models × headline metrics, every value a cell of a report table (mean ± std over seeds; best as there); a
+    model trained on several training-set sizes has a row per size (:func:`.scaling.by_training_size`)."""
+    sets = [by_training_size(rs) for rs in sets]
     parts = []
     for name, labels in HEADLINE:
         bt = build_table(TABLES.get(name), sets)
         if bt.rows:
             for col in _picked(bt, labels):
                 parts += _by_model(bt, col)
-    models = sorted({m for *_, stats, _ in parts for m in stats})
+    models = sorted({m for *_, stats, _ in parts for m in stats}, key=lambda m: natural_key((m,)))
     rows = tuple((m,) for m in models)
     notes: dict[str, str] = {}
     cells, marks, best, columns = {}, {}, set(), []

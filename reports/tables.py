@@ -14,6 +14,7 @@ Nothing is recomputed from predictions: every number is a value of the long-form
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -255,6 +256,12 @@ def _dataset_scenes(rs: ResultSet) -> dict[str, str]:
     return out
 
 
+def natural_key(row: Sequence[str]) -> tuple[tuple[tuple[int, int | str], ...], ...]:
+    """Sort key of a row (tuple of labels) that orders numbers inside labels by value (``vgn (300 …)`` before
+    ``vgn (1000 …)``)."""
+    return tuple(tuple((0, int(p)) if p.isdigit() else (1, p) for p in re.split(r"(\d+)", str(x)) if p) for x in row)
+
+
 def _fmt_short(h: str) -> str:
     return str(h)[:12]
 
@@ -363,7 +370,7 @@ def build_table(tdef: TableDef, sets: Sequence[ResultSet]) -> BuiltTable:
             ids += [_parse_cell_id(str(d.get("cell", "")), rs) | {k: str(v) for k, v in d.items() if k != "cell"}
                     for d in rs.meta.get("dropped", []) if isinstance(d, Mapping)]
             keys |= {(d["model"],) for d in ids if d.get("evaluator") in anchor and d.get("model")}
-    rows = tuple(sorted(keys))
+    rows = tuple(sorted(keys, key=natural_key))
     # groups
     if tdef.group_by is None:
         groups: tuple[str, ...] = ("",)

@@ -6,10 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from report_fixtures import SCALING, make_scaling_results
+from report_fixtures import SCALING, make_results, make_scaling_results
 
 from graspfactory.benchmarks.results import Cell, open_results
-from graspfactory.reports.figures import data_scaling, scaling_frame, train_scenes
+from graspfactory.reports.build import write_report
+from graspfactory.reports.figures import data_scaling
+from graspfactory.reports.headline import headline_table
+from graspfactory.reports.scaling import by_training_size, scaling_frame, train_scenes
+from graspfactory.reports.tables import TABLES, build_table
 
 
 @pytest.fixture
@@ -56,3 +60,21 @@ def test_train_scenes_precedence(scaling) -> None:
     assert train_scenes(Cell(**{**c.to_dict(), "provenance": {**base, "train_data_hash": "h-n9"}}), scaling) == 9
     # an existing training dataset's key has no count: the matrix's train.scenes answers
     assert train_scenes(Cell(**{**c.to_dict(), "provenance": {**base, "train_data_hash": "abc"}}), scaling) == 300
+
+
+def test_tables_give_a_row_per_training_size(scaling, tmp_path) -> None:
+    split = by_training_size(scaling)
+    assert by_training_size(split).cells == split.cells                      # idempotent: sizes are still read
+    bt = build_table(TABLES.get("clutter"), [split])
+    assert [r[0] for r in bt.rows] == ["random", "vgn (100 train scenes)", "vgn (300 train scenes)",
+                                       "vgn (1000 train scenes)"]            # numbers in labels sort by value
+    means = [bt.cells[((f"vgn ({n} train scenes)",), "pile/GSR (%)")].mean for n in SCALING]
+    assert means == pytest.approx([50.0, 60.0, 80.0])                      # not pooled over sizes
+    head = headline_table([scaling])
+    assert head.cells[(("vgn (1000 train scenes)",), "clutter:pile/DR (%)")].mean == pytest.approx(70.0)
+    md = (write_report([scaling], tmp_path / "rep", formats=["md", "png"], scenes=False).out / "report.md").read_text()
+    assert "| vgn (1000 train scenes) | **80.0 ± 14.1** |" in md and "| vgn [paper] | 62.3<sup>" in md
+    assert "![data_scaling](figures/data_scaling.png)" in md
+    # a model trained on one size keeps its name
+    one = open_results(make_results(str(tmp_path / "one")))
+    assert by_training_size(one) is one

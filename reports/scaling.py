@@ -1,0 +1,88 @@
+"""The training-set size of each stored cell, read from the results alone, and what the report does with it
+(issue 25, item 5): the GSR / DR-against-training-scenes data of the ``data_scaling`` figure, and the split of a
+model trained on several sizes into one table row per size (``<model> (<N> train scenes)``), so that no table
+pools values over training sets of different sizes.
+
+Where the size comes from, first found wins: the cell's provenance ``train_scenes``; the ``-n<scenes>`` suffix of
+its ``train_data_hash`` (the key of a generated training part, ``benchmarks/matrix.py`` ``DataPart.key``); the
+matrix's ``datasets[<dataset>].train.scenes``. A cell with no training provenance (a baseline, a given
+checkpoint) has no size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Mapping, Sequence
+
+import pandas as pd
+
+from graspfactory.benchmarks.results import Cell, ResultSet
+
+_TRAIN_N = re.compile(r"-n(\d+)$")
+
+
+def _matrix_train_scenes(rs: ResultSet, dataset: str) -> int | None:
+    ds = rs.meta.get("matrix", {}).get("datasets", {})
+    items = ds.items() if isinstance(ds, Mapping) else ((d.get("name"), d) for d in ds if isinstance(d, Mapping))
+    for name, d in items:
+        train = d.get("train") if isinstance(d, Mapping) and str(name) == dataset else None
+        if isinstance(train, Mapping) and train.get("scenes"):
+            return int(train["scenes"])
+    return None
+
+
+def train_scenes(cell: Cell, rs: ResultSet) -> int | None:
+    """How many scenes the cell's model was trained on, from stored results only: the cell's provenance
+    ``train_scenes`` when recorded, else the scene count in its ``train_data_hash`` (``<spec hash>-n<scenes>``, the
+    key of a generated training part), else the matrix's ``datasets[<dataset>].train.scenes``. ``None`` for a cell
+    whose model was not trained by the run (a baseline, a given checkpoint)."""
+    p = cell.provenance
+    if p.get("train_scenes"):
+        return int(p["train_scenes"])
+    if not (p.get("train_data_hash") or p.get("train_key") or p.get("train_run_dir")):
+        return None
+    m = _TRAIN_N.search(str(p.get("train_data_hash", "")))
+    return int(m.group(1)) if m else _matrix_train_scenes(rs, cell.dataset)
+
+
+def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
+    """Clutter-removal GSR and DR (%) of trained models per cell: columns model, scene, train_scenes, seed,
+    metric (``GSR`` | ``DR``), value."""
+    out = []
+    names = {"gsr": "GSR", "grasp_success_rate": "GSR", "dr": "DR", "declutter_rate": "DR"}
+    for rs in sets:
+        t = rs.table
+        t = t[(t["evaluator"] == "clutter_removal") & t["metric"].isin(names) & (t["split"] == "all")]
+        for c in rs.cells:
+            n = train_scenes(c, rs) if c.status == "ok" and c.evaluator == "clutter_removal" else None
+            if n is None:
+                continue
+            for r in t[t["cell"] == c.cell_id].itertuples(index=False):
+                out.append({"model": str(r.model), "scene": str(r.scene), "train_scenes": n, "seed": int(r.seed),
+                            "metric": names[r.metric], "value": 100.0 * float(r.value)})
+    cols = ["model", "scene", "train_scenes", "seed", "metric", "value"]
+    return pd.DataFrame(out, columns=cols).drop_duplicates()
+
+
+def size_label(model: str, scenes: int) -> str:
+    """The row label of ``model`` trained on ``scenes`` scenes."""
+    return f"{model} ({scenes} train scenes)"
+
+
+def by_training_size(rs: ResultSet) -> ResultSet:
+    """``rs`` with each model that was trained on two or more training-set sizes renamed per cell to
+    :func:`size_label` (its rows in the long-form table and its cells); ``rs`` itself when there is none."""
+    sizes: dict[str, dict[str, int]] = {}
+    for c in rs.cells:
+        n = train_scenes(c, rs)
+        if n is not None:
+            sizes.setdefault(str(c.model), {})[c.cell_id] = n
+    label = {cid: size_label(m, n) for m, per in sizes.items() if len(set(per.values())) >= 2
+             for cid, n in per.items()}
+    if not label:
+        return rs
+    table = rs.table.copy()
+    table["model"] = table["cell"].map(label).fillna(table["model"])
+    cells = tuple(dataclasses.replace(c, model=label[c.cell_id]) if c.cell_id in label else c for c in rs.cells)
+    return dataclasses.replace(rs, table=table, cells=cells)
