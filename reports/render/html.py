@@ -10,9 +10,13 @@ from collections.abc import Sequence
 
 import jinja2
 
+from graspfactory.reports.papers import PAPER_TAG
 from graspfactory.reports.provenance import Provenance
 from graspfactory.reports.render.common import Markup, display_frame
 from graspfactory.reports.tables import BuiltTable
+
+#: How a paper's row (``<model> [paper]``) is set apart from ours.
+PAPER_CSS = "font-style: italic; color: #555; background-color: #f6f6f6"
 
 _ENV = jinja2.Environment(autoescape=True, keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
                           undefined=jinja2.StrictUndefined)
@@ -100,6 +104,10 @@ def render_table(bt: BuiltTable) -> str:
     """The table element (Styler.to_html) with its caption; names escaped, best values in <strong>."""
     df = display_frame(bt, markup(bool(bt.delta_of)), _html.escape)
     styler = df.style.set_caption(_html.escape(bt.caption)).set_table_attributes(f'class="report" id="t-{bt.name}"')
+    paper = [PAPER_TAG in r[0] for r in bt.rows]
+    if any(paper):  # the papers' own figures (reports/papers.py): set apart from ours
+        styler = styler.apply(lambda col: [PAPER_CSS if p else "" for p in paper], axis=0)
+        styler = styler.apply_index(lambda idx: [PAPER_CSS if p else "" for p in paper], axis=0, level=0)
     return styler.to_html(table_uuid=bt.name, exclude_styles=False)
 
 

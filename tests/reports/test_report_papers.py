@@ -85,6 +85,12 @@ def test_the_papers_table_is_well_formed() -> None:
         assert p.source and p.caveat and "\n" not in p.caveat
 
 
+def test_html_page_sets_the_paper_row_apart(results_dir, tmp_path) -> None:
+    page = (write_report([results_dir], tmp_path / "h", formats=["html"], scenes=False).out / "index.html").read_text()
+    assert "vgn [paper]" in page and "Caveat: PyBullet and the paper" in page
+    assert html_r.PAPER_CSS.split(";")[0] in page                      # italic: not one of ours
+
+
 def test_report_can_leave_papers_out(results_dir, tmp_path) -> None:
     with_p = write_report([results_dir], tmp_path / "a", formats=["md"], scenes=False)
     without = write_report([results_dir], tmp_path / "b", formats=["md"], scenes=False, papers=False)
