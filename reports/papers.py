@@ -63,12 +63,17 @@ class PaperFigure:
 _VGN = "Breyer et al. 2020, VGN (CoRL), Table I: simulated clutter removal, 5 objects per round, VGN at ε = 0.90"
 _SGSIN = "SGSIN, Table I: GraspNet-1Billion test splits, RealSense camera, top-50"
 _CGT = "Contact-GraspTransformer, Table 3 (test-split total loss) and Table 7 (inference time, parameters)"
+_CGT_CAVEAT = ("ACRONYM subset, the paper's loss weights, its hardware (a V100 named for training); ours: our scenes "
+               "and loss weights, CPU latency — compare the CGN→CGT direction, not the values; no success rate is "
+               "published")
+_NIU_CAVEAT = ("real single-object Cornell photographs, timed on an RTX 3080 Ti; ours: rectangles on rendered scenes "
+               "of our objects, CPU timing, a CPU training budget")
 _NIU = ("Niu et al., Grasp Detection Combining Self-Attention with CNN in Complex Scenes, Table 2: Cornell, "
         "image-wise five-fold split, RGB")
 
 PAPERS: tuple[PaperFigure, ...] = (
     PaperFigure("clutter", "vgn", {"pile/GSR": 62.3, "pile/DR": 46.4, "packed/GSR": 87.6, "packed/DR": 80.4}, _VGN,
-                "PyBullet and the paper's 303 / 114 meshes with ~2 M training grasps; ours: MuJoCo, our objects, a "
+                "PyBullet, the paper's 303 CAD models, ~2 M training grasps; ours: MuJoCo, our objects, a "
                 "CPU-sized training budget"),
     PaperFigure("graspnet", "sgsin", {"seen/AP": 68.97, "seen/AP0.8": 81.25, "seen/AP0.4": 62.25,
                                       "similar/AP": 58.76, "similar/AP0.8": 72.23, "similar/AP0.4": 47.84,
@@ -83,17 +88,13 @@ PAPERS: tuple[PaperFigure, ...] = (
                 "the paper's test-seen split of real scans; ours: rendered scenes, a CPU training budget; the "
                 "paper gives no gripper-choice rate"),
     PaperFigure("cgn_vs_cgt", "contact_graspnet", {"Test loss": 0.82, "Forward": 113.64, "Parameters": 0.8}, _CGT,
-                "ACRONYM subset, the paper's loss weights, GPU latency; ours: our scenes and loss weights, CPU "
-                "latency — compare the CGN→CGT direction, not the values; no success rate is published"),
+                _CGT_CAVEAT),
     PaperFigure("cgn_vs_cgt", "cgt", {"Test loss": 0.75, "Forward": 66.973, "Parameters": 8.8}, _CGT,
-                "ACRONYM subset, the paper's loss weights, GPU latency; ours: our scenes and loss weights, CPU "
-                "latency — compare the CGN→CGT direction, not the values; no success rate is published"),
+                _CGT_CAVEAT),
     PaperFigure("image", "grconvnet", {"Accuracy": 96.6, "Time": 2.8}, _NIU + "; GR-ConvNet (Kumra et al.) re-timed "
-                "by Niu et al.", "real single-object Cornell photographs, GPU timing; ours: rectangles on rendered "
-                "scenes of our objects, CPU timing, a CPU training budget"),
+                "by Niu et al.", _NIU_CAVEAT),
     PaperFigure("image", "transcnn", {"Accuracy": 97.7, "Time": 4.5}, _NIU,
-                "real single-object Cornell photographs, GPU timing; ours: rectangles on rendered scenes of our "
-                "objects, CPU timing, a CPU training budget"),
+                _NIU_CAVEAT),
 )
 
 _UNIT = re.compile(r" \([^()]*\)$")

@@ -9,7 +9,9 @@ import math
 
 import pandas as pd
 import pytest
+from report_fixtures import write_cell
 
+from graspfactory.benchmarks.results import ResultsWriter, open_results
 from graspfactory.reports.build import write_report
 from graspfactory.reports.papers import PAPERS, column_name, with_papers
 from graspfactory.reports.render import csv as csv_r
@@ -59,10 +61,6 @@ def test_no_paper_row_without_our_model(result_set) -> None:
 
 
 def test_an_unpublished_column_says_so(tmp_path) -> None:
-    from report_fixtures import write_cell
-
-    from graspfactory.benchmarks.results import ResultsWriter, open_results
-
     w = ResultsWriter.create(str(tmp_path / "r"), matrix={"name": "c"}, matrix_hash="m")
     for model, loss in (("contact_graspnet", 0.9), ("cgt", 0.8)):
         write_cell(w, "gn", model, 0, "contact_coverage", {("test_loss", "all"): loss, ("success", "all"): 0.5})
@@ -87,7 +85,7 @@ def test_the_papers_table_is_well_formed() -> None:
 
 def test_html_page_sets_the_paper_row_apart(results_dir, tmp_path) -> None:
     page = (write_report([results_dir], tmp_path / "h", formats=["html"], scenes=False).out / "index.html").read_text()
-    assert "vgn [paper]" in page and "Caveat: PyBullet and the paper" in page
+    assert "vgn [paper]" in page and "Caveat: PyBullet, the paper" in page
     assert html_r.PAPER_CSS.split(";")[0] in page                      # italic: not one of ours
 
 
@@ -96,3 +94,22 @@ def test_report_can_leave_papers_out(results_dir, tmp_path) -> None:
     without = write_report([results_dir], tmp_path / "b", formats=["md"], scenes=False, papers=False)
     assert "vgn [paper]" in (with_p.out / "report.md").read_text()
     assert "[paper]" not in (without.out / "report.md").read_text()
+
+
+def test_image_and_graspnet_rows_carry_their_tables_figures(tmp_path) -> None:
+    w = ResultsWriter.create(str(tmp_path / "r"), matrix={"name": "i"}, matrix_hash="m")
+    for model in ("grconvnet", "transcnn"):
+        write_cell(w, "gn", model, 0, "rectangle", {("accuracy", "all"): 0.5})
+    write_cell(w, "gn", "sgsin", 0, "graspnet_ap", {("ap", "seen"): 0.3, ("ap", "novel"): 0.1})
+    w.consolidate()
+    rs = open_results(str(tmp_path / "r"))
+    img = with_papers(build_table(TABLES.get("image"), [rs]))
+    # Niu et al., Table 2 (Cornell): GR-ConvNet 96.6 % / 2.8 ms, Trans-CNN 97.7 % / 4.5 ms
+    assert img.cells[(("grconvnet [paper]",), "Accuracy (%)")].mean == 96.6
+    assert img.cells[(("transcnn [paper]",), "Time (ms)")].mean == 4.5
+    assert "Cornell" in img.notes[img.marks[(("grconvnet [paper]",), "Accuracy (%)")]]
+    gn = with_papers(build_table(TABLES.get("graspnet"), [rs]))
+    # SGSIN, Table I (RealSense): seen AP 68.97, novel AP 26.69; only the splits the table shows
+    assert gn.cells[(("sgsin [paper]",), "seen/AP (%)")].mean == 68.97
+    assert gn.cells[(("sgsin [paper]",), "novel/AP (%)")].mean == 26.69
+    assert not any(c.group == "similar" for c in gn.columns)
