@@ -207,7 +207,7 @@ def write_report(results: Sequence[str | ResultSet], out: str | pathlib.Path, fo
 
     figs, fig_notes, pngs = {}, [], []
     if {"png", "svg", "html", "md"} & set(fmts) and not tables:
-        fr = make_all(sets)
+        fr = make_all([by_training_size(rs) for rs in sets])
         figs, fig_notes = fr.figures, fr.notes
         rep.notes += fig_notes
         for name in sorted(figs):

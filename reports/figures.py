@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from graspfactory.benchmarks.results import ResultSet
 from graspfactory.factory.core.registry import Registry
 from graspfactory.reports.scaling import scaling_frame
+from graspfactory.reports.tables import natural_key
 
 #: Print-friendly defaults (applied per figure with rc_context).
 RC = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8, "figure.dpi": 100,
@@ -125,7 +126,7 @@ def clutter_bars(sets: Sequence[ResultSet]) -> FigureResult:
     for ax, (ylabel, _), d in zip(axes, panels, data, strict=False):
         scenes = sorted(d["scene"].unique(), key=_scene_order)
         series = {}
-        for model in sorted(d["model"].unique()):
+        for model in sorted(d["model"].unique(), key=lambda m: natural_key((m,))):
             g = d[d["model"] == model].groupby("scene")["value"]
             means = [100 * g.mean().get(s, np.nan) for s in scenes]
             stds = [100 * g.std(ddof=1).get(s, np.nan) for s in scenes]
@@ -155,7 +156,7 @@ def latency_bars(sets: Sequence[ResultSet]) -> FigureResult:
     fig = _new(max(3.5, 3.2 * len(devices)), 2.8)
     axes = np.atleast_1d(fig.subplots(1, len(devices), squeeze=False)[0])
     for ax, dev in zip(axes, devices, strict=False):
-        models = sorted(all_rows[all_rows["device"] == dev]["model"].unique())
+        models = sorted(all_rows[all_rows["device"] == dev]["model"].unique(), key=lambda m: natural_key((m,)))
         series = {}
         for metric, d in parts.items():
             g = d[d["device"] == dev].groupby("model")["value"]
@@ -335,6 +336,9 @@ def data_scaling(sets: Sequence[ResultSet]) -> FigureResult:
             x, mean, std = g.mean().index.to_numpy(), g.mean().to_numpy(), np.nan_to_num(g.std(ddof=1).to_numpy())
             ax.errorbar(x, mean, yerr=std, marker="o", capsize=3, label=f"{model} ({scene})")
         ax.set_xscale("log")
+        sizes_drawn = sorted(d["train_scenes"].unique())
+        ax.set_xticks(sizes_drawn, [str(n) for n in sizes_drawn])
+        ax.minorticks_off()
         ax.set(xlabel="training scenes", ylabel=f"{metric} (%)", ylim=(0, 105))
     axes[-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.suptitle("Clutter removal against training data: mean ± std over seeds")

@@ -47,8 +47,9 @@ def train_scenes(cell: Cell, rs: ResultSet) -> int | None:
 
 
 def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
-    """Clutter-removal GSR and DR (%) of trained models per cell: columns model, scene, train_scenes, seed,
-    metric (``GSR`` | ``DR``), value."""
+    """Clutter-removal GSR and DR (%) of trained models per cell: columns model (a :func:`size_label` read back
+    to its model, so split and unsplit sets give the same frame), scene, train_scenes, seed, metric (``GSR`` |
+    ``DR``), value."""
     out = []
     names = {"gsr": "GSR", "grasp_success_rate": "GSR", "dr": "DR", "declutter_rate": "DR"}
     for rs in sets:
@@ -59,7 +60,7 @@ def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
             if n is None:
                 continue
             for r in t[t["cell"] == c.cell_id].itertuples(index=False):
-                out.append({"model": str(r.model), "scene": str(r.scene), "train_scenes": n, "seed": int(r.seed),
+                out.append({"model": base_model(r.model), "scene": str(r.scene), "train_scenes": n, "seed": int(r.seed),
                             "metric": names[r.metric], "value": 100.0 * float(r.value)})
     cols = ["model", "scene", "train_scenes", "seed", "metric", "value"]
     return pd.DataFrame(out, columns=cols).drop_duplicates()
@@ -68,6 +69,14 @@ def scaling_frame(sets: Sequence[ResultSet]) -> pd.DataFrame:
 def size_label(model: str, scenes: int) -> str:
     """The row label of ``model`` trained on ``scenes`` scenes."""
     return f"{model} ({scenes} train scenes)"
+
+
+_SIZE_LABEL = re.compile(r" \(\d+ train scenes\)$")
+
+
+def base_model(label: str) -> str:
+    """The model a :func:`size_label` names (any other label unchanged)."""
+    return _SIZE_LABEL.sub("", str(label))
 
 
 def by_training_size(rs: ResultSet) -> ResultSet:

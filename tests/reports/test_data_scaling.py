@@ -78,3 +78,10 @@ def test_tables_give_a_row_per_training_size(scaling, tmp_path) -> None:
     # a model trained on one size keeps its name
     one = open_results(make_results(str(tmp_path / "one")))
     assert by_training_size(one) is one
+
+
+def test_split_sets_give_the_same_scaling(scaling) -> None:
+    a, b = scaling_frame([scaling]), scaling_frame([by_training_size(scaling)])
+    assert a.sort_values(list(a.columns)).reset_index(drop=True).equals(b.sort_values(list(b.columns)).reset_index(drop=True))
+    ax = data_scaling([by_training_size(scaling)]).figures["data_scaling"].axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["100", "300", "1000"]
