@@ -78,8 +78,8 @@ PAPERS: tuple[PaperFigure, ...] = (
     PaperFigure("graspnet", "sgsin", {"seen/AP": 68.97, "seen/AP0.8": 81.25, "seen/AP0.4": 62.25,
                                       "similar/AP": 58.76, "similar/AP0.8": 72.23, "similar/AP0.4": 47.84,
                                       "novel/AP": 26.69, "novel/AP0.8": 33.33, "novel/AP0.4": 14.53}, _SGSIN,
-                "real RealSense scans of 88 objects, ~40 h on one GPU; ours: rendered scenes of our objects, a CPU "
-                "training budget"),
+                "real RealSense scans of 88 objects, AP over μ 0.2–1.0 as it states, ~40 h on one GPU; ours: "
+                "rendered scenes of our objects, a CPU training budget"),
     PaperFigure("suction", "sgsin", {"seen/Suction AP": 28.18, "similar/Suction AP": 31.48,
                                      "novel/Suction AP": 8.33}, _SGSIN + " (suction)",
                 "real RealSense scans and SuctionNet-1Billion labels; ours: rendered scenes, our suction labels, a "
