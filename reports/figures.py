@@ -10,6 +10,8 @@ Raw tables the figures read (names and columns are tried in order; see ``docs/BE
   ``mu`` (one row per view × k × mu, or already averaged), or wide: ``k``, ``p_mu_0.2`` ... ``p_mu_1.2``;
 * ``contact_coverage`` cells: ``success_coverage`` | ``coverage_curve`` with ``coverage``, ``success``;
 * any cell: ``train_metrics`` | ``trainer_metrics`` | ``history`` with ``step`` | ``epoch`` and numeric metrics;
+* ``clutter_removal`` cells of trained models, for ``data_scaling``: the long-form ``gsr`` / ``dr`` rows and the
+  training-set size of each cell (:func:`graspfactory.reports.scaling.train_scenes`);
 * ``clutter_removal`` cells: ``round_views`` (``round``, ``height``, ``width``, ``depth`` as a flat list of
   H×W floats, optionally ``xmin xmax ymin ymax`` in metres, world frame) and ``attempts`` (``round``,
   ``held`` | ``success``, and ``x``, ``y`` in metres or ``u``, ``v`` in pixels of that picture).
@@ -30,6 +32,8 @@ from matplotlib.figure import Figure
 
 from graspfactory.benchmarks.results import ResultSet
 from graspfactory.factory.core.registry import Registry
+from graspfactory.reports.scaling import scaling_frame
+from graspfactory.reports.tables import natural_key
 
 #: Print-friendly defaults (applied per figure with rc_context).
 RC = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8, "figure.dpi": 100,
@@ -122,7 +126,7 @@ def clutter_bars(sets: Sequence[ResultSet]) -> FigureResult:
     for ax, (ylabel, _), d in zip(axes, panels, data, strict=False):
         scenes = sorted(d["scene"].unique(), key=_scene_order)
         series = {}
-        for model in sorted(d["model"].unique()):
+        for model in sorted(d["model"].unique(), key=lambda m: natural_key((m,))):
             g = d[d["model"] == model].groupby("scene")["value"]
             means = [100 * g.mean().get(s, np.nan) for s in scenes]
             stds = [100 * g.std(ddof=1).get(s, np.nan) for s in scenes]
@@ -152,7 +156,7 @@ def latency_bars(sets: Sequence[ResultSet]) -> FigureResult:
     fig = _new(max(3.5, 3.2 * len(devices)), 2.8)
     axes = np.atleast_1d(fig.subplots(1, len(devices), squeeze=False)[0])
     for ax, dev in zip(axes, devices, strict=False):
-        models = sorted(all_rows[all_rows["device"] == dev]["model"].unique())
+        models = sorted(all_rows[all_rows["device"] == dev]["model"].unique(), key=lambda m: natural_key((m,)))
         series = {}
         for metric, d in parts.items():
             g = d[d["device"] == dev].groupby("model")["value"]
@@ -308,6 +312,37 @@ def clutter_rounds(sets: Sequence[ResultSet], max_rounds: int = 6) -> FigureResu
         ax.set_visible(False)
     fig.suptitle(f"{cell.model} on {cell.dataset} (seed {cell.seed}): green ○ held, red × failed")
     res.figures["clutter_rounds"] = fig
+    return res
+
+
+@FIGURES.register("data_scaling")
+def data_scaling(sets: Sequence[ResultSet]) -> FigureResult:
+    """GSR and DR (%) against training scenes (log x), mean ± std over seeds, one line per model and scene, for
+    every model whose clutter-removal cells were trained on at least two dataset sizes."""
+    res = FigureResult()
+    d = scaling_frame(sets)
+    sizes = d.groupby(["model", "scene"])["train_scenes"].nunique() if len(d) else pd.Series(dtype=int)
+    lines = sorted(sizes[sizes >= 2].index, key=lambda ms: (ms[0], _scene_order(ms[1])))
+    if not lines:
+        res.notes.append("figure data_scaling: not drawn — no model has clutter_removal cells trained on two or "
+                         "more training-set sizes (cell provenance train_scenes | train_data_hash -n<scenes>)")
+        return res
+    fig = _new(7.0, 2.8)
+    axes = fig.subplots(1, 2)
+    for ax, metric in zip(axes, ("GSR", "DR"), strict=True):
+        for model, scene in lines:
+            g = d[(d["model"] == model) & (d["scene"] == scene) & (d["metric"] == metric)]
+            g = g.groupby("train_scenes")["value"]
+            x, mean, std = g.mean().index.to_numpy(), g.mean().to_numpy(), np.nan_to_num(g.std(ddof=1).to_numpy())
+            ax.errorbar(x, mean, yerr=std, marker="o", capsize=3, label=f"{model} ({scene})")
+        ax.set_xscale("log")
+        sizes_drawn = sorted(d["train_scenes"].unique())
+        ax.set_xticks(sizes_drawn, [str(n) for n in sizes_drawn])
+        ax.minorticks_off()
+        ax.set(xlabel="training scenes", ylabel=f"{metric} (%)", ylim=(0, 105))
+    axes[-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.suptitle("Clutter removal against training data: mean ± std over seeds")
+    res.figures["data_scaling"] = fig
     return res
 
 
