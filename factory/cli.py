@@ -128,6 +128,19 @@ def _mb(n: float) -> str:
     return f"{n / 1e6:.2f} MB"
 
 
+# ---------------------------------------------------------------------------------------------- relabel
+
+def _cmd_relabel(args: argparse.Namespace) -> int:
+    from graspfactory.factory.pipeline.relabel import load_relabel_spec, relabel
+
+    r = relabel(args.data, load_relabel_spec(args.spec), args.out, overwrite=args.overwrite, progress=not args.quiet,
+                command=sys.argv)
+    print(f"{r.url}: relabelled {r.scenes} scenes, {r.grasps} grasps of {r.source} in {r.shards_written} shards"
+          + (f" (resumed: {r.shards_skipped} already committed)" if r.shards_skipped else "")
+          + f"; success {r.success_before:.3f} -> {r.success_after:.3f}; failures {r.failures}; wall {r.wall_s:.1f} s")
+    return 0 if r.scenes or r.shards_skipped else 1
+
+
 # ---------------------------------------------------------------------------------------------- inspect
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
@@ -345,6 +358,16 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--schema-only", action="store_true", help="skip the value checks (faster)")
     v.set_defaults(func=_cmd_validate)
 
+    r = sub.add_parser("relabel", help="judge a dataset's grasps again with a spec's gripper and labels.grasps",
+                       description="Keep DATA's scenes and grasp poses; write at --out a dataset whose grasp outcomes "
+                       "(collision, force closure, trial) are SPEC's (docs/LABELERS.md). Rerunning resumes.")
+    r.add_argument("data", metavar="DATA", help="source dataset (generated or converted)")
+    r.add_argument("--spec", required=True, metavar="SPEC", help="YAML with gripper and labels (a scene spec will do)")
+    r.add_argument("--out", required=True, metavar="URL", help="new dataset location")
+    r.add_argument("--overwrite", action="store_true", help="replace a dataset of another spec at --out")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_relabel)
+
     for mod in SUBCOMMAND_MODULES:
         mod.register(sub)
     return p
@@ -386,7 +409,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    if args.command in ("generate", "convert"):
+    if args.command in ("generate", "convert", "relabel"):
         _route_mujoco_warnings()
     try:
         rc = args.func(args)

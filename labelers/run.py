@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspfactory.factory.core.frames import matrix_to_quat
+from graspfactory.factory.core.frames import matrix_to_quat, quat_to_matrix
 from graspfactory.factory.core.payloads import (
     NEVER_MU,
     GraspOutcome,
@@ -239,6 +239,26 @@ def label_points(ctx: LabelContext, rng: np.random.Generator) -> PointLabels:
     approach = ctx.labels.grasps.collision.approach if (ctx.labels.grasps and ctx.labels.grasps.collision) else 0.05
     return point_labels(ctx.geom, ctx.collider, ctx.gripper, ctx.record.cloud,
                         ctx.grasps if ctx.grasps is not None else GraspTable.empty(), spec, rng, approach)
+
+
+def relabel_grasps(labels: LabelsSpec, gripper: GripperSpec | None, record: SceneRecord) -> GraspTable:
+    """The grasps of ``record`` (poses kept: position, orientation, object, sampler) judged again by ``labels.grasps``
+    (collision, contacts, force closure, trial) with ``gripper`` (None = ``franka``): a :class:`GraspTable` row for
+    row with ``record.labels.grasps``, whose outcome columns (width, collision, min_mu, physics, contacts, success)
+    are the new ones. No sampling: the result is deterministic and needs no rng. ``labels.grasps`` None → empty."""
+    old = record.labels.grasps
+    spec = labels.grasps
+    if spec is None or len(old) == 0:
+        return GraspTable.empty()
+    n = len(old)
+    R = quat_to_matrix(np.asarray(old.quat_xyzw, np.float64)).reshape(n, 3, 3)
+    c = Candidates(np.asarray(old.position, np.float64), R, np.arange(n), np.full(n, -1),
+                   np.asarray(old.object_index, np.int16), 0)
+    ctx = LabelContext(labels, gripper or preset("franka"), record, SceneGeometry(record.scene))
+    t = evaluate_candidates(ctx, spec, c)
+    return GraspTable(position=old.position, quat_xyzw=old.quat_xyzw, width=t.width, object_index=t.object_index,
+                      collision=t.collision, min_mu=t.min_mu, physics=t.physics, sampler=old.sampler,
+                      contacts=t.contacts, success=t.success)
 
 
 def run_labels(labels: LabelsSpec, gripper: GripperSpec | None, record: SceneRecord,
