@@ -10,7 +10,10 @@ against
   box-vs-convex GJK, after a numpy AABB broad phase; the per-pose loop exits at the first hit.
 
 Convex parts make the test solid: an object lying wholly inside a swept box is caught, which a
-triangle-mesh (BVH) test would miss.
+triangle-mesh (BVH) test would miss. ``SceneCollider(geom, parts="mesh")`` (``collision.geometry: mesh``) tests the
+objects' true meshes instead, as FCL BVHs — a decomposition's hulls overfill thin walls and an imported single hull
+fills a mug — and adds what a BVH misses: a hand part wholly inside an object (a ray from the part's centre leaves
+the object's surface first) and an object wholly inside a hand part (its first vertex inside the part).
 
 Contacts (:func:`finger_contacts`): rays from each pad's inner face towards the other pad on a small
 (y, z) grid over the pad. Each finger stops at its first hit; both close symmetrically while the object
@@ -92,16 +95,41 @@ def convex_object(v: np.ndarray) -> fcl.CollisionObject:
     return fcl.CollisionObject(fcl.Convex(np.asarray(h.vertices, float), len(f), flat), fcl.Transform())
 
 
-class SceneCollider:
-    """FCL objects of a scene's convex parts (world frame), built once per scene."""
+def bvh_object(v: np.ndarray, f: np.ndarray) -> fcl.CollisionObject:
+    """An FCL BVH (triangle mesh) of vertices ``v`` (V, 3) world and faces ``f`` (F, 3)."""
+    fcl = fcl_module()
+    m = fcl.BVHModel()
+    m.beginModel(len(v), len(f))
+    m.addSubModel(np.asarray(v, float), np.asarray(f, np.int32))
+    m.endModel()
+    return fcl.CollisionObject(m, fcl.Transform())
 
-    def __init__(self, geom: SceneGeometry) -> None:
+
+#: What :class:`SceneCollider` tests the hand against (``collision.geometry``).
+COLLISION_GEOMETRY = ("hulls", "mesh")
+
+
+class SceneCollider:
+    """FCL objects of a scene's convex parts (``parts="hulls"``) or true meshes (``"mesh"``), world frame, built
+    once per scene."""
+
+    def __init__(self, geom: SceneGeometry, parts: str = "hulls") -> None:
+        if parts not in COLLISION_GEOMETRY:
+            raise ValueError(f"SceneCollider parts: got {parts!r}; allowed: {', '.join(COLLISION_GEOMETRY)}")
         fcl = fcl_module()
         self.geom = geom
+        self.parts = parts
         self.objs, self.owner, lo, hi = [], [], [], []
         state = geom.state
         for k, a in enumerate(state.assets):
             T = np.asarray(state.T_world_obj[k], float)
+            if parts == "mesh":
+                v = np.asarray(a.vertices, float) @ T[:3, :3].T + T[:3, 3]
+                self.objs.append(bvh_object(v, np.asarray(a.faces)))
+                self.owner.append(k)
+                lo.append(v.min(0))
+                hi.append(v.max(0))
+                continue
             hulls = a.hulls if len(a.hulls) else ((a.vertices, a.faces),)
             for hv, hf in hulls:
                 v = np.asarray(hv, float) @ T[:3, :3].T + T[:3, 3]
@@ -181,7 +209,39 @@ class SceneCollider:
             if collide(boxes[b], objs[h], req, Result()):
                 found = True
                 hit[todo[a]] = True
+        if self.parts == "mesh":
+            self._contained(hit, ov, position, R, parts, half, centre)
         return hit
+
+    def _contained(self, hit: np.ndarray, ov: np.ndarray, position: np.ndarray, R: np.ndarray,
+                   parts: SweptParts | None, half: np.ndarray, centre: np.ndarray) -> None:
+        """Mesh mode: mark in ``hit`` the poses (not hit yet, AABBs overlapping, ``ov`` (N, P, K)) where a hand part
+        lies wholly inside an object (a ray from the part's centre meets an object's surface from inside first) or an
+        object wholly inside a hand part (its first vertex inside the part, grasp frame)."""
+        from scipy.spatial import ConvexHull
+
+        n_idx, p_idx, k_idx = np.nonzero(ov & ~hit[:, None, None])
+        if len(n_idx) == 0:
+            return
+        if parts is not None:
+            local = [np.asarray(v, float) for v in parts.vertices]
+        else:
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+            local = [c + signs * h for h, c in zip(half, centre, strict=True)]
+        eq = [ConvexHull(v).equations for v in local]  # A x + b <= 0 inside, grasp frame
+        mid = np.array([v.mean(axis=0) for v in local])
+        # a part inside an object: its centre, world, cast along +z; inside where the first surface faces away
+        o = position[n_idx] + np.einsum("nij,nj->ni", R[n_idx], mid[p_idx])
+        ray = self.geom.cast(o, np.tile([0.0, 0.0, 1.0], (len(o), 1)))
+        inside = ray.hit & (ray.obj >= 0) & (ray.normal[:, 2] > 0)
+        # an object inside a part: the object's first vertex in the part's frame
+        first = np.array([v[0] for v in self.geom.object_vertices])[self.owner[k_idx]]
+        x = np.einsum("nji,nj->ni", R[n_idx], first - position[n_idx])
+        for j in range(len(n_idx)):
+            if not inside[j]:
+                e = eq[p_idx[j]]
+                inside[j] = bool(np.all(e[:, :3] @ x[j] + e[:, 3] <= 1e-9))
+        hit[n_idx[inside]] = True
 
 
 def check_collision(collider: SceneCollider, gripper: GripperSpec, position: np.ndarray, R: np.ndarray, *,

@@ -48,43 +48,19 @@ force limit (the same clipped force, :meth:`GraspSimulator._saturated`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from graspfactory.factory.core.frames import matrix_to_quat_wxyz
 from graspfactory.factory.core.payloads import GraspOutcome, SceneState
+from graspfactory.labelers.frozen import FROZEN_DERIVED, FROZEN_MASS_SCALE, scale_derived
 from graspfactory.labelers.gripper import GripperSpec, collision_parts
 from graspfactory.labelers.hand_model import PARK, add_hand, mujoco_module
 from graspfactory.labelers.spec import PhysicsSpec
+from graspfactory.labelers.trial_motion import retreat_direction, shake_path
 
-if TYPE_CHECKING:  # MuJoCo itself is imported on first use (hand_model.mujoco_module)
-    import mujoco
-
-#: Mass and inertia factor of a frozen object (:meth:`GraspSimulator._isolate`): heavy enough to stay put, light
-#: enough for the noslip solver (10⁴ made pile trials diverge with noslip on; 10³ gives the outcomes of isolate 0).
-FROZEN_MASS_SCALE = 1e3
-#: mjModel fields that mj_setConst derives from body masses and inertias (see :func:`scale_derived`).
-FROZEN_DERIVED = ("dof_M0", "dof_invweight0", "body_invweight0", "body_subtreemass")
-
-
-def scale_derived(m: mujoco.MjModel, body: int, dof: int, scale: float) -> None:
-    """Update the constants MuJoCo derived at compile time (``mj_setConst``) from the mass and inertia of a free
-    ``body`` (a child of the world, free joint at ``dof``) after both were multiplied by ``scale`` at run time:
-    the dofs' diagonal inertia ``dof_M0`` and the inverse weights scale with it, the subtree masses of the body and
-    the world grow by the added mass. Exactly what ``mj_setConst`` recomputes, without its cost or its change of
-    ``stat``. Without it a frozen object's dynamics are wrong: a lone free body spinning at (1, 2, 3) rad/s diverged
-    within 0.5 s at ``scale`` 10³, and frozen pile objects drifted (> 5 mm in 30 of 209 trials, metres in some) (MuJoCo's "Inertia matrix is too close to
-    singular" and "Nan, Inf or huge value in QACC" warnings)."""
-    if dof >= 0:
-        m.dof_M0[dof:dof + 6] *= scale
-        m.dof_invweight0[dof:dof + 6] /= scale
-    m.body_invweight0[body] /= scale
-    added = float(m.body_subtreemass[body]) * (scale - 1.0)
-    m.body_subtreemass[body] += added
-    m.body_subtreemass[0] += added
-
-
+#: How far the free-floating protocol (``PhysicsSpec.gravity`` False) moves the table plane down, m: out of reach.
+FAR_TABLE = 100.0
 #: Contact dimension of object geoms in trials (sliding friction); pad contacts are condim 4 (sliding + torsional).
 OBJECT_CONDIM = 3
 #: Closing: the finger targets move FAST_FACTOR × faster until SLOW_MARGIN (m) before the first predicted contact.
@@ -197,6 +173,7 @@ class GraspSimulator:
         for a in self.finger_qadr:
             self.qpos0[a] = 0.0
         self.obj_z0 = self._obj_pos(self.qpos0)[:, 2] if self.K else np.zeros(0)
+        self._protocol()
         # object boxes at the saved state (for isolating the objects a trial can reach)
         mujoco.mj_resetData(m, self.data)
         self.data.qpos[:] = self.qpos0
@@ -228,6 +205,16 @@ class GraspSimulator:
         self.derived0 = {f: getattr(m, f).copy() for f in FROZEN_DERIVED}
         self._lift_z = 1.0  # world-z share of the retreat of the current trial (the rise the hold test asks for)
         self._hand_points = np.concatenate([v for _, v in collision_parts(gripper)])  # open hand, grasp frame
+
+    def _protocol(self) -> None:
+        """After the scene settled: the spec's closing force and, for the free-floating protocol, no gravity and no
+        table (the plane moved :data:`FAR_TABLE` m down; the saved state keeps the object where it rested)."""
+        m, p, mj = self.model, self.spec, self.mj
+        if p.grip_force > 0:  # the spec's closing force (both fingers together) instead of the gripper's
+            m.actuator_forcerange[self.act] = [-p.grip_force / 2, p.grip_force / 2]
+        if not p.gravity:  # ACRONYM's free-floating object: it floats where it rested, no table under it
+            m.opt.gravity[:] = 0.0
+            m.geom_pos[mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "table"), 2] -= FAR_TABLE
 
     # ---------------------------------------------------------------------------------- helpers
     def _obj_pos(self, qpos: np.ndarray) -> np.ndarray:
@@ -295,7 +282,7 @@ class GraspSimulator:
         local = self._hand_points  # grasp frame
         world = local @ R.T + position
         z = R[:, 2]
-        shake = 0.02 if p.shake else 0.0
+        shake = (0.02 if p.shake_motion == "sideways" else p.shake_distance + 0.1 * p.shake_angle) if p.shake else 0.0
         path = np.concatenate([world - p.pregrasp * z, world, world + self.retreat_direction(R) * p.lift])
         lo = path.min(axis=0) - p.isolate - shake
         hi = path.max(axis=0) + p.isolate + shake
@@ -355,13 +342,8 @@ class GraspSimulator:
                 m.pair_margin[:] = 0.0
 
     def retreat_direction(self, R: np.ndarray) -> np.ndarray:
-        """(3,) unit vector, world: where the hand moves after closing (``PhysicsSpec.retreat``): ``up`` world +z;
-        ``vgn`` VGN's rule, back along −approach when the approach is within 60° of straight down, else world +z."""
-        up = np.array([0.0, 0.0, 1.0])
-        if self.spec.retreat == "up":
-            return up
-        z = np.asarray(R, float)[:, 2]
-        return up if float(np.dot(z, -up)) < np.cos(np.pi / 3) else -z
+        """(3,) world: where the hand moves after closing (:func:`labelers.trial_motion.retreat_direction`)."""
+        return retreat_direction(self.spec.retreat, R)
 
     def _finger_gap(self, k: int) -> tuple[float, bool]:
         """(opening between the *surfaces* the pads press, m; both pads touch object ``k``). The pad opening
@@ -497,13 +479,13 @@ class GraspSimulator:
         contact_rule = p.success_rule == "contact"
         start = d.mocap_pos[self.mocap_id].copy()
         up = self.retreat_direction(R)
-        n_lift = max(1, int(round(p.lift_time / dt)))
+        n_lift = max(1, int(round(p.lift_time / dt))) if up.any() else 0  # retreat none: hold still
         n_hold = max(1, int(round(p.hold_time / dt)))
         lost = 0
         lost_after = max(1, int(round(0.01 / dt)))
         steps = 0
         for i in range(1, n_lift + n_hold + 1):
-            self._set_pose(start + up * (p.lift * min(1.0, i / n_lift)), quat)
+            self._set_pose(start + up * (p.lift * min(1.0, i / max(n_lift, 1))), quat)
             mj.mj_step(m, d)
             steps += 1
             _, l2, r2 = self._contacts()
@@ -513,30 +495,44 @@ class GraspSimulator:
                     break
             else:
                 lost = 0
-        if contact_rule:
-            out, held = self._judge_contact(held)
-        else:
-            out, held = self._judge(held, lifted_by=p.lift * float(up[2]))
+        self._lift_z = float(up[2])
+        out, held = self._judge_rule(held)
         if out != GraspOutcome.SUCCESS or not p.shake:
             return int(out), held, width, steps
-        self._lift_z = float(up[2])
-        out, held, n_sh = self._shake(start + up * p.lift, quat, held, dt)
+        out, held, n_sh = self._shake(start + up * p.lift, R, held, dt)
         return int(out), held, width, steps + n_sh
 
-    def _shake(self, start: np.ndarray, quat: np.ndarray, held: int, dt: float) -> tuple[GraspOutcome, int, int]:
-        """Shake the lifted hand ±2 cm sideways at 5 Hz about ``start`` (the lifted pose) for ``physics.shake_time``
-        s, then judge again: (SUCCESS or DROPPED_ON_SHAKE, held object index or −1, steps taken)."""
-        mj, m, d, p = self.mj, self.model, self.data, self.spec
-        top = start
-        n_sh = max(1, int(round(p.shake_time / dt)))
-        for i in range(1, n_sh + 1):
-            s = 0.02 * np.sin(2 * np.pi * 5.0 * i * dt)
-            self._set_pose(top + np.array([s, s, 0.0]), quat)
+    def _judge_rule(self, held: int) -> tuple[GraspOutcome, int]:
+        """The spec's success rule (``PhysicsSpec.success_rule``) on the current state."""
+        rule = self.spec.success_rule
+        if rule == "contact":
+            return self._judge_contact(held)
+        if rule == "both_fingers":
+            return self._judge_fingers(held)
+        return self._judge(held, lifted_by=self.spec.lift * self._lift_z)
+
+    def _judge_fingers(self, held: int) -> tuple[GraspOutcome, int]:
+        """ACRONYM's rule: both pads still touch the held object (SLIPPED where one does, DROPPED_ON_LIFT where none;
+        the ``min_width`` rule where it is on)."""
+        _, left, right = self._contacts()
+        if held not in left and held not in right:
+            return GraspOutcome.DROPPED_ON_LIFT, -1
+        if held not in left or held not in right:
+            return GraspOutcome.SLIPPED, -1
+        if self._finger_gap(held)[0] < self.spec.min_width * self.gripper.max_opening:
+            return GraspOutcome.SLIPPED, -1
+        return GraspOutcome.SUCCESS, held
+
+    def _shake(self, start: np.ndarray, R: np.ndarray, held: int, dt: float) -> tuple[GraspOutcome, int, int]:
+        """Shake the hand about ``start`` (the pose after the retreat) along :func:`labelers.trial_motion.shake_path`
+        (``physics.shake_motion``), then judge again: (SUCCESS or DROPPED_ON_SHAKE, held object or −1, steps taken)."""
+        mj, m, d = self.mj, self.model, self.data
+        n_sh = 0
+        for pos, q in shake_path(self.spec, start, R, dt):
+            self._set_pose(pos, q)
             mj.mj_step(m, d)
-        if p.success_rule == "contact":
-            out, held2 = self._judge_contact(held)
-        else:
-            out, held2 = self._judge(held, lifted_by=p.lift * float(self._lift_z))
+            n_sh += 1
+        out, held2 = self._judge_rule(held)
         if out != GraspOutcome.SUCCESS:
             return GraspOutcome.DROPPED_ON_SHAKE, -1, n_sh
         return GraspOutcome.SUCCESS, held2, n_sh

@@ -65,7 +65,9 @@ class LabelContext:
     @property
     def collider(self) -> SceneCollider:
         if self._collider is None:
-            self._collider = SceneCollider(self.geom)
+            g = self.labels.grasps
+            parts = g.collision.geometry if g is not None and g.collision is not None else "hulls"
+            self._collider = SceneCollider(self.geom, parts=parts)
         return self._collider
 
 
@@ -119,7 +121,8 @@ def evaluate_candidates(ctx: LabelContext, spec: GraspLabelsSpec, c: Candidates)
     g = ctx.gripper
     N = len(c)
     if spec.collision is not None:
-        col = check_collision(ctx.collider, g, c.position, c.R, approach=spec.collision.approach)
+        col = check_collision(ctx.collider, g, c.position, c.R, approach=spec.collision.approach,
+                              table=spec.collision.table)
     else:
         col = np.zeros(N, bool)
     free = np.flatnonzero(~col)

@@ -47,9 +47,11 @@ from graspfactory.labelers.samplers import SAMPLERS
 
 SOURCES = ("mesh", "cloud")
 #: Where the hand moves after closing in a physics trial (``PhysicsSpec.retreat``).
-RETREATS = ("up", "vgn")
+RETREATS = ("up", "vgn", "none")
 #: What counts as a held grasp in a physics trial (``PhysicsSpec.success_rule``).
-SUCCESS_RULES = ("held", "contact")
+SUCCESS_RULES = ("held", "contact", "both_fingers")
+#: How the hand shakes a held object (``PhysicsSpec.shake_motion``; :mod:`labelers.trial_motion`).
+SHAKE_MOTIONS = ("sideways", "acronym")
 KEEP = ("all", "widest_run")
 
 if TYPE_CHECKING:  # imported lazily: factory.spec imports this module, so a module-level import would cycle
@@ -87,12 +89,18 @@ class SamplerSpec:
 
 @dataclass(frozen=True)
 class CollisionSpec:
-    """FCL check of the open hand at the grasp pose and swept back ``approach`` m along −z."""
+    """FCL check of the open hand at the grasp pose and swept back ``approach`` m along −z, against the objects and
+    (``table``, the default) the table; ``table: false`` is ACRONYM's object-only check. ``geometry``: ``hulls`` (the
+    objects' convex parts, the shapes MuJoCo collides) or ``mesh`` (their true meshes as FCL BVHs, which do not
+    overfill thin walls; :class:`labelers.collision.SceneCollider`)."""
 
     approach: float = 0.05
+    table: bool = True
+    geometry: str = "hulls"
 
     def to_dict(self) -> dict[str, Any]:
-        return {"approach": self.approach}
+        return {"approach": self.approach, **({} if self.table else {"table": False}),
+                **({} if self.geometry == "hulls" else {"geometry": self.geometry})}
 
 
 @dataclass(frozen=True)
@@ -144,7 +152,16 @@ class PhysicsSpec:
         ``hold`` of the retreat's rise with them (one object, fingers wider than ``min_width``); ``contact``: VGN's
         ``check_success``, the hand still touches an object after the retreat and the fingers are open wider than
         ``min_width`` · max opening (no rise test, one pad suffices).
-    min_width : fraction of the max opening below which closed fingers hold nothing (VGN: 0.1)."""
+    min_width : fraction of the max opening below which closed fingers hold nothing (VGN: 0.1; 0 turns the rule off).
+    gravity : False = ACRONYM's free-floating object: no gravity and no table in the trial (the object floats where
+        it rests; FCL's table check is ``collision.table``). Use it with ``retreat: none``.
+    shake_motion : (:data:`SHAKE_MOTIONS`) ``sideways`` (default): ±2 cm in world x and y at 5 Hz for ``shake_time``;
+        ``acronym``: ±``shake_distance`` along the approach for ``shake_time``, then ±``shake_angle`` rad about the
+        closing (finger) axis through the grasp centre for ``shake_time``, 5 Hz each (:mod:`labelers.trial_motion`).
+    grip_force : N, the closing force limit of both fingers together (0: the gripper's ``max_force``).
+
+    ``retreat: none`` skips the lift (the hand holds still ``hold_time``); ``success_rule: both_fingers`` is
+    ACRONYM's: both pads still touch the object at the end (no rise test; ``min_width`` where > 0)."""
 
     pregrasp: float = 0.05
     lift: float = 0.1
@@ -167,6 +184,11 @@ class PhysicsSpec:
     retreat: str = "up"
     success_rule: str = "held"
     min_width: float = 0.1
+    gravity: bool = True
+    shake_motion: str = "sideways"
+    shake_distance: float = 0.02
+    shake_angle: float = 0.35
+    grip_force: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """All fields, except the trial rules added later (:data:`RULE_DEFAULTS`) where they keep their defaults, so
@@ -176,7 +198,9 @@ class PhysicsSpec:
 
 
 #: Trial-rule fields of :class:`PhysicsSpec` and their defaults (left out of ``to_dict`` at these values).
-RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1}
+RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1,
+                                 "gravity": True, "shake_motion": "sideways", "shake_distance": 0.02,
+                                 "shake_angle": 0.35, "grip_force": 0.0}
 
 
 @dataclass(frozen=True)
@@ -402,7 +426,9 @@ def parse_sampler(node: Any, ctx: Ctx) -> SamplerSpec:
 
 
 def parse_collision(node: Mapping[str, Any], ctx: Ctx) -> CollisionSpec:
-    return _parse_fields(CollisionSpec, node, ctx, {"approach": _metres(lo_open=False, hi=0.5)})
+    return _parse_fields(CollisionSpec, node, ctx, {"approach": _metres(lo_open=False, hi=0.5),
+                                                    "table": lambda c, v: c.boolean(v),
+                                                    "geometry": _one_of(("hulls", "mesh"))})
 
 
 def parse_force_closure(node: Mapping[str, Any], ctx: Ctx) -> ForceClosureSpec:
@@ -434,6 +460,9 @@ def parse_physics(node: Mapping[str, Any], ctx: Ctx) -> PhysicsSpec:
         "hold_time": _number(lo=0.25, hi=20.0), "close_time": _number(lo=0.05, hi=5.0),
         "approach_clearance": _metres(lo_open=False, hi=0.01), "retreat": _one_of(RETREATS),
         "success_rule": _one_of(SUCCESS_RULES), "min_width": _number(lo=0.0, hi=0.9),
+        "gravity": lambda c, v: c.boolean(v), "shake_motion": _one_of(SHAKE_MOTIONS),
+        "shake_distance": _metres(lo_open=False, hi=0.2), "shake_angle": _number(lo=0.0, hi=3.2),
+        "grip_force": _number(lo=0.0, hi=1e4),
     }
     return _parse_fields(PhysicsSpec, node, ctx, checks, default=_metres(hi=2.0))
 

@@ -14,7 +14,7 @@ objects:
     - {type: pybullet, set: household}
   count: 1
   size: {uniform: [0.06, 0.14]}      # largest extent, m
-  density: 500.0
+  density: 150.0                     # ACRONYM's FleX density and friction
   friction: 1.0
   split: train
   test_fraction: 0.2
@@ -48,8 +48,12 @@ gripper: franka
 labels:
   grasps:
     sampler: {type: antipodal, pairs: 500}                 # ACRONYM-like: many grasps per object
-    collision: true
+    collision: {approach: 0.05, table: false}               # ACRONYM: the hand against the object only
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
-    physics: {lift: 0.1, shake: true}
+    # ACRONYM's trial (docs/LABELERS.md): the object floats free (no gravity, no table), the hand closes at the grasp
+    # to its force limit, shakes along the approach, then turns about the finger axis; held = both fingers still on
+    # it. VGN's 10 % gap rule is off (a mug's 4 mm rim is a grasp).
+    physics: {gravity: false, retreat: none, success_rule: both_fingers, min_width: 0.0, shake: true,
+              shake_motion: acronym, shake_distance: 0.02, shake_angle: 0.35}
   suction: {points: 512, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: false

@@ -633,13 +633,13 @@ def test_registries_hold_the_shipped_variants():
 def test_shipped_specs_hash_as_before():
     """Pinned hashes of the shipped specs (issue 12: ``scenes`` and ``asset_root`` left out, paths by content;
     issue 11: the hold-testing trial, pair-friction analytic labels and cloud sampling change every grasp recipe,
-    then the 2.5 ms trial timestep; issue 24: VGN's trial rules and finger torsion on the vgn-* specs; issue 23: GraspNet's force-closure rule on
+    then the 2.5 ms trial timestep; issue 28: ACRONYM's free-floating trial on single-object; issue 24: VGN's trial rules and finger torsion on the vgn-* specs; issue 23: GraspNet's force-closure rule on
     graspnet-tabletop);
     a change here means datasets made before it are refused as "another spec"."""
     want = {
         "graspnet-tabletop.yaml": "aad232024461622b1c3bd33be524679b868a2428d31d4d1b18e7db49ec998c25",
         "quickstart.yaml": "b34ee062e0d3118ca0db09d73b89b7edc0fd9341ac4fa795d0dad4f3f4c8602d",
-        "single-object.yaml": "bcb2d14630b0f3510a9c8a6b3367c0c6485655a1f79c0c9ec5bdf6b6e64d9fd8",
+        "single-object.yaml": "0caeaaffeb3abcd2570fe5ffd9acbfa01dabaa1059ba78e14016200398dcd9e2",
         "vgn-packed.yaml": "75146dca50a27d2a25aaf476d55f3994452a0e177176ac25820597c72714eb2a",
         "vgn-pile.yaml": "c6e90e34b2242be75781b4cf988814c526398b13cb51e961c15a8453c2f9ef92",
     }

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from cup_fixtures import cup_asset
 
 from graspfactory.factory.testing.labelers import box_asset, clutter_state, make_record, make_state, resting
 from graspfactory.labelers.gripper import preset
@@ -35,3 +36,10 @@ def box_scene():
 def clutter_record():
     return make_record(clutter_state(np.random.default_rng(1), 5), cloud_points=2000)
 
+
+
+@pytest.fixture(scope="session")
+def cup_scene():
+    """The thin-walled cup (4 cm radius, 8 cm tall, 4 mm wall) upright on the table at (0.15, 0.15)."""
+    cup = cup_asset()
+    return make_state([(cup, resting(cup, 0.15, 0.15))])
