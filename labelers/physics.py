@@ -161,6 +161,7 @@ class GraspSimulator:
         self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_right")] = 2
         self.geom_object = sm.geom_object
         self.K = sm.num_objects
+        self._protocol()  # before settling: a free-floating object (object-level data: no table) stays where it is
         # settle the scene once (hand parked far away) and save the state every trial restores
         mujoco.mj_resetData(m, self.data)
         mujoco.mj_forward(m, self.data)
@@ -173,7 +174,6 @@ class GraspSimulator:
         for a in self.finger_qadr:
             self.qpos0[a] = 0.0
         self.obj_z0 = self._obj_pos(self.qpos0)[:, 2] if self.K else np.zeros(0)
-        self._protocol()
         # object boxes at the saved state (for isolating the objects a trial can reach)
         mujoco.mj_resetData(m, self.data)
         self.data.qpos[:] = self.qpos0
@@ -207,8 +207,8 @@ class GraspSimulator:
         self._hand_points = np.concatenate([v for _, v in collision_parts(gripper)])  # open hand, grasp frame
 
     def _protocol(self) -> None:
-        """After the scene settled: the spec's closing force and, for the free-floating protocol, no gravity and no
-        table (the plane moved :data:`FAR_TABLE` m down; the saved state keeps the object where it rested)."""
+        """Before the scene settles: the spec's closing force and, for the free-floating protocol, no gravity and no
+        table (the plane moved :data:`FAR_TABLE` m down), so the object stays where the scene put it."""
         m, p, mj = self.model, self.spec, self.mj
         if p.grip_force > 0:  # the spec's closing force (both fingers together) instead of the gripper's
             m.actuator_forcerange[self.act] = [-p.grip_force / 2, p.grip_force / 2]

@@ -48,12 +48,13 @@ gripper: franka
 labels:
   grasps:
     sampler: {type: antipodal, pairs: 500}                 # ACRONYM-like: many grasps per object
-    collision: {approach: 0.05, table: false}               # ACRONYM: the hand against the object only
+    collision: {approach: 0.05, table: false, geometry: mesh}   # ACRONYM: the hand against the true object mesh only
     force_closure: {mu: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]}
     # ACRONYM's trial (docs/LABELERS.md): the object floats free (no gravity, no table), the hand closes at the grasp
     # to its force limit, shakes along the approach, then turns about the finger axis; held = both fingers still on
-    # it. VGN's 10 % gap rule is off (a mug's 4 mm rim is a grasp).
+    # it. VGN's 10 % gap rule is off (a mug's 4 mm rim is a grasp). shake_angle 0.7 rad: ACRONYM's success rate on its
+    # two example objects within 3 points (benchmarks/perf/acronym_agreement.py; docs/LABELERS.md has the figures).
     physics: {gravity: false, retreat: none, success_rule: both_fingers, min_width: 0.0, shake: true,
-              shake_motion: acronym, shake_distance: 0.02, shake_angle: 0.35}
+              shake_motion: acronym, shake_distance: 0.02, shake_angle: 0.7}
   suction: {points: 512, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: false

@@ -639,7 +639,7 @@ def test_shipped_specs_hash_as_before():
     want = {
         "graspnet-tabletop.yaml": "aad232024461622b1c3bd33be524679b868a2428d31d4d1b18e7db49ec998c25",
         "quickstart.yaml": "b34ee062e0d3118ca0db09d73b89b7edc0fd9341ac4fa795d0dad4f3f4c8602d",
-        "single-object.yaml": "0caeaaffeb3abcd2570fe5ffd9acbfa01dabaa1059ba78e14016200398dcd9e2",
+        "single-object.yaml": "dd6cb785b1fb31ac528fc2f7cfd5b56a76ec77867c3e300d4f5fa86002fc4196",
         "vgn-packed.yaml": "75146dca50a27d2a25aaf476d55f3994452a0e177176ac25820597c72714eb2a",
         "vgn-pile.yaml": "c6e90e34b2242be75781b4cf988814c526398b13cb51e961c15a8453c2f9ef92",
     }

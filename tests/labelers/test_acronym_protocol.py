@@ -43,16 +43,26 @@ def test_rim_grasp_holds_free_floating_and_a_miss_fails(cup_scene, franka):
 
 
 def test_rotation_about_the_finger_axis_tests_the_lever_arm(franka):
+    """Turning about the finger axis needs a torque that grows with the grasp's distance from the centre of mass
+    (I + m d²): over a few grip forces and amplitudes, grasps within 1 cm of it hold far more often than grasps 8–9 cm
+    from it (each trial is deterministic; stick-slip makes single ones erratic, so the test counts)."""
     bar = box_asset((0.2, 0.03, 0.03), density=150.0, friction=1.0)
     state = make_state([(bar, resting(bar, 0.15, 0.15))])
-    P = np.array([[0.15, 0.15, 0.02], [0.24, 0.15, 0.02]])  # at the centre of mass; 9 cm from it
-    R = np.array([frame_from_axes(DOWN, Y)] * 2)
-    spec = PhysicsSpec(**{**ACRONYM, "grip_force": 10.0, "shake_angle": 1.0})
-    r = grasp_trials(state, franka, spec, P, R, np.zeros(2, int))
-    assert r.outcome.tolist() == [GraspOutcome.SUCCESS, GraspOutcome.DROPPED_ON_SHAKE]
-    calm = grasp_trials(state, franka, PhysicsSpec(**{**ACRONYM, "grip_force": 10.0, "shake_angle": 0.0}), P, R,
-                        np.zeros(2, int))
-    assert calm.outcome.tolist() == [GraspOutcome.SUCCESS] * 2  # the translation alone keeps both
+    off = np.array([-0.09, -0.08, -0.01, 0.0, 0.005, 0.01, 0.08, 0.09])
+    P = np.column_stack([0.15 + off, np.full(8, 0.15), np.full(8, 0.015)])
+    R = np.array([frame_from_axes(DOWN, Y)] * 8)
+    near, far = np.abs(off) <= 0.01, np.abs(off) >= 0.08
+    held_near = held_far = 0
+    for force in (5.0, 6.0, 8.0):
+        for angle in (0.7, 1.0):
+            spec = PhysicsSpec(**{**ACRONYM, "grip_force": force, "shake_angle": angle})
+            ok = grasp_trials(state, franka, spec, P, R, np.zeros(8, int)).outcome == GraspOutcome.SUCCESS
+            held_near += int(ok[near].sum())
+            held_far += int(ok[far].sum())
+    assert held_near >= 0.75 * 24 and held_far <= 0.5 * 24
+    calm = grasp_trials(state, franka, PhysicsSpec(**{**ACRONYM, "grip_force": 5.0, "shake_angle": 0.0}), P, R,
+                        np.zeros(8, int))
+    assert np.all(calm.outcome == GraspOutcome.SUCCESS)  # the translation alone keeps every one
 
 
 def test_acronym_shake_path_moves_along_the_approach_then_turns_about_the_finger_axis():
