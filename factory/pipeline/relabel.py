@@ -37,6 +37,8 @@ from graspfactory.factory.store.writer import StoreError
 from graspfactory.labelers.spec import gripper_to_dict, parse_gripper, parse_labels
 
 if TYPE_CHECKING:
+    from graspfactory.factory.assets.spec import DecompositionSpec
+    from graspfactory.factory.store.library import StoredLibrary
     from graspfactory.factory.store.reader import Dataset
     from graspfactory.labelers.gripper import GripperSpec
     from graspfactory.labelers.spec import LabelsSpec
@@ -56,6 +58,9 @@ class RelabelSpec:
     name: str
     file: str
     sha256: str
+    #: the spec's ``objects.decomposition``: where given, every library object's convex parts (what the trial collides)
+    #: are made again by it (cached by mesh hash) — an imported object's single hull fills a mug
+    decomposition: DecompositionSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,34 @@ def load_relabel_spec(path: str | pathlib.Path) -> RelabelSpec:
     base = pathlib.Path(file).resolve().parent
     g = parse_gripper(m.get("gripper", "franka"), ctx.child("gripper"), base)
     sha = hashlib.sha256(pathlib.Path(file).read_bytes()).hexdigest()
-    return RelabelSpec(labels=labels, gripper=g, name=str(m.get("name", "")), file=str(file), sha256=sha)
+    dec = None
+    objs = m.get("objects")
+    if isinstance(objs, Mapping) and "decomposition" in objs:
+        from graspfactory.factory.assets.spec import DecompositionSpec
+
+        dec = DecompositionSpec.parse(objs["decomposition"], ctx.child("objects").child("decomposition"))
+    return RelabelSpec(labels=labels, gripper=g, name=str(m.get("name", "")), file=str(file), sha256=sha,
+                       decomposition=dec)
+
+
+def decomposed_library(lib: StoredLibrary, dec: DecompositionSpec) -> StoredLibrary:
+    """The library with every base asset's convex parts made by ``dec`` (CoACD cached by mesh hash in the factory's
+    hull cache, ``factory.assets.decompose``)."""
+    from graspfactory.factory.assets.decompose import HullCache, decompose, default_cache_dir
+
+    cache = HullCache(default_cache_dir())
+    params = dec.coacd_params() if dec.method == "coacd" else {}
+    assets = tuple(replace(a, hulls=tuple(decompose(a.vertices, a.faces, convex=False, method=dec.method,
+                                                    params=params, cache=cache))) for a in lib.assets)
+    return replace(lib, assets=assets)
+
+
+def with_library_hulls(record: SceneRecord, lib: StoredLibrary) -> SceneRecord:
+    """The record with each object's convex parts those of its base asset in ``lib``, scaled to the instance."""
+    objs = tuple(replace(a, hulls=lib.instance(lib.index_of(a.asset_id), a.scale, a.density, a.friction, mass=a.mass,
+                                               inertia=a.inertia, mesh_hash=a.mesh_hash).hulls)
+                 for a in record.scene.assets)
+    return replace(record, scene=replace(record.scene, assets=objs))
 
 
 def relabelled_spec_dict(source: Mapping[str, Any], spec: RelabelSpec) -> dict[str, Any]:
@@ -102,6 +134,9 @@ def relabelled_spec_dict(source: Mapping[str, Any], spec: RelabelSpec) -> dict[s
     d["labels"] = labels
     d["gripper"] = gripper_to_dict(spec.gripper)
     d["name"] = f"{d.get('name', 'dataset')}-relabel" + (f"-{spec.name}" if spec.name else "")
+    if spec.decomposition is not None:  # part of the identity: the trial collides these parts
+        section = d["objects"] if isinstance(d.get("objects"), dict) else d.setdefault("converter", {})
+        section["decomposition"] = spec.decomposition.to_dict()
     return d
 
 
@@ -162,7 +197,8 @@ def relabel(source: str, spec: RelabelSpec, out: str, *, overwrite: bool = False
             "relabel": {"source": str(source), "source_spec_hash": src.spec_hash,
                         "source_name": str(src.spec_dict.get("name", "")), "spec_file": spec.file,
                         "spec_sha256": spec.sha256}}
-    w = create_dataset(out, spec=d, provenance=prov, overwrite=overwrite, library=src.library.assets,
+    lib = src.library if spec.decomposition is None else decomposed_library(src.library, spec.decomposition)
+    w = create_dataset(out, spec=d, provenance=prov, overwrite=overwrite, library=lib.assets,
                        num_scenes=int(src.attrs["num_scenes"]), shard_size=int(src.attrs["shard_size"]))
     by_shard = {int(e["shard"]): k for k, e in enumerate(src.entries)}
     todo = w.pending()
@@ -187,7 +223,8 @@ def relabel(source: str, spec: RelabelSpec, out: str, *, overwrite: bool = False
                 rec = reader.record(j)
                 t = time.perf_counter()
                 try:
-                    r2 = relabel_record(rec, spec, w.spec_hash)
+                    r2 = relabel_record(rec if spec.decomposition is None else with_library_hulls(rec, lib), spec,
+                                        w.spec_hash)
                 except Exception as e:  # noqa: BLE001 - every failure is recorded with its scene
                     fails.append(FailureRecord(scene_index=rec.index, stage="relabel",
                                                reason=f"{type(e).__name__}: {e}"[:500], seed=rec.seed))

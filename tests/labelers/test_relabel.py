@@ -101,3 +101,44 @@ def test_relabel_cli_and_errors(tmp_path, capsys):
     assert "nolabels.yaml" in err and "labels" in err
     assert main(["relabel", src, "--spec", str(spec), "--out", src]) == 2  # never over the source
     json.dumps(open_dataset(out).provenance)  # provenance stays JSON
+
+
+CUP_SPEC = """\
+name: acronym
+objects:
+  decomposition: {method: coacd, threshold: 0.05, max_convex_hull: 32}
+labels:
+  grasps:
+    collision: {table: false, geometry: mesh}
+    force_closure: false
+    physics: {gravity: false, retreat: none, success_rule: both_fingers, min_width: 0.0, shake: true,
+              shake_motion: acronym}
+"""
+
+
+@pytest.mark.slow
+def test_relabel_decomposes_an_imported_single_hull(tmp_path):
+    """An imported cup (one convex hull, as `convert acronym` makes it): its rim grasp collides in the trial as
+    imported; relabelled with a spec that names a decomposition (CoACD), the trial collides the parts and it holds."""
+    from cup_fixtures import cup_asset
+
+    cup = cup_asset(one_hull=True)
+    rec = make_record(make_state([(cup, resting(cup, 0.15, 0.15))]), cloud_points=300)
+    P = [[0.188, 0.15, 0.07]]
+    R = [frame_from_axes(np.array([0.0, 0, -1.0]), np.array([1.0, 0, 0]))]
+    rec = dataclasses.replace(rec, labels=LabelSet(grasps=grasp_table(P, R, [0.004], [True], np.array([0]))))
+    src = str(tmp_path / "cup.zarr")
+    write_records(src, [rec], spec_dict={"version": 1, "name": "cup", "converter": {"format": "test"}},
+                  library_assets=[cup], shard_size=1)
+    spec = tmp_path / "acr.yaml"
+    spec.write_text(CUP_SPEC)
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(CUP_SPEC.replace("objects:\n  decomposition: {method: coacd, threshold: 0.05, max_convex_hull: 32}\n", ""))
+    relabel(src, load_relabel_spec(plain), str(tmp_path / "a.zarr"), progress=False)
+    a = open_dataset(str(tmp_path / "a.zarr"))[0].labels.grasps
+    assert not a.collision[0] and a.physics[0] == GraspOutcome.COLLIDES_ON_APPROACH  # FCL on the mesh: free
+    relabel(src, load_relabel_spec(spec), str(tmp_path / "b.zarr"), progress=False)
+    ds = open_dataset(str(tmp_path / "b.zarr"))
+    assert len(ds.library.assets[0].hulls) > 4 and len(ds[0].scene.assets[0].hulls) == len(ds.library.assets[0].hulls)
+    assert ds[0].labels.grasps.physics[0] == GraspOutcome.SUCCESS
+    assert ds.spec_dict["converter"]["decomposition"]["threshold"] == 0.05
