@@ -390,7 +390,9 @@ class GraspSimulator:
         R = np.asarray(R, float)
         wmax = self.gripper.max_opening
         z, quat = self._start(position, R)
-        if self._sweep_collides(position, z, quat):
+        if not self.spec.approach_check:  # ACRONYM: the hand is placed at the grasp; FCL decided the collision
+            self._place_hand(position, quat)
+        elif self._sweep_collides(position, z, quat):
             return int(GraspOutcome.COLLIDES_ON_APPROACH), wmax, -1, 0
         steps = self._settle_at_pose()
         if steps < 0:
@@ -412,7 +414,7 @@ class GraspSimulator:
         for _ in range(int(round(self.spec.settle_time / self.spec.timestep))):
             mj.mj_step(m, d)
             steps += 1
-            if self._contacts()[0]:
+            if self.spec.approach_check and self._contacts()[0]:
                 return -steps
         return steps
 

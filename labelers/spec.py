@@ -159,6 +159,9 @@ class PhysicsSpec:
         ``acronym``: ±``shake_distance`` along the approach for ``shake_time``, then ±``shake_angle`` rad about the
         closing (finger) axis through the grasp centre for ``shake_time``, 5 Hz each (:mod:`labelers.trial_motion`).
     grip_force : N, the closing force limit of both fingers together (0: the gripper's ``max_force``).
+    approach_check : False = ACRONYM's placement: the open hand is put at the grasp, no approach sweep and no contact
+        test before closing (the FCL check, e.g. on the true mesh, decides collision; convex parts that overfill a
+        thin wall then only push the object a little instead of failing the grasp).
 
     ``retreat: none`` skips the lift (the hand holds still ``hold_time``); ``success_rule: both_fingers`` is
     ACRONYM's: both pads still touch the object at the end (no rise test; ``min_width`` where > 0)."""
@@ -189,6 +192,7 @@ class PhysicsSpec:
     shake_distance: float = 0.02
     shake_angle: float = 0.35
     grip_force: float = 0.0
+    approach_check: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """All fields, except the trial rules added later (:data:`RULE_DEFAULTS`) where they keep their defaults, so
@@ -200,7 +204,7 @@ class PhysicsSpec:
 #: Trial-rule fields of :class:`PhysicsSpec` and their defaults (left out of ``to_dict`` at these values).
 RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1,
                                  "gravity": True, "shake_motion": "sideways", "shake_distance": 0.02,
-                                 "shake_angle": 0.35, "grip_force": 0.0}
+                                 "shake_angle": 0.35, "grip_force": 0.0, "approach_check": True}
 
 
 @dataclass(frozen=True)
@@ -462,7 +466,7 @@ def parse_physics(node: Mapping[str, Any], ctx: Ctx) -> PhysicsSpec:
         "success_rule": _one_of(SUCCESS_RULES), "min_width": _number(lo=0.0, hi=0.9),
         "gravity": lambda c, v: c.boolean(v), "shake_motion": _one_of(SHAKE_MOTIONS),
         "shake_distance": _metres(lo_open=False, hi=0.2), "shake_angle": _number(lo=0.0, hi=3.2),
-        "grip_force": _number(lo=0.0, hi=1e4),
+        "grip_force": _number(lo=0.0, hi=1e4), "approach_check": lambda c, v: c.boolean(v),
     }
     return _parse_fields(PhysicsSpec, node, ctx, checks, default=_metres(hi=2.0))
 

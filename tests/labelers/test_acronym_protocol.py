@@ -94,3 +94,20 @@ def test_protocol_fields_parse_and_leave_old_specs_unchanged():
                                                                                               "table": False}
     with pytest.raises(SpecError, match="shake_motion"):
         parse_labels({"grasps": {"physics": {"shake_motion": "wobble"}}}, Ctx(file="s.yaml"))
+
+
+def test_placed_hand_skips_the_approach(cup_scene, franka):
+    """``approach_check: false`` (ACRONYM places the hand at the grasp): on the exact cup the same outcomes; on the
+    cup as one convex hull (an imported object) the hull's overfill no longer fails the grasp on the approach — the
+    trial runs (and the overfill pushes the cup away instead)."""
+    from cup_fixtures import cup_asset
+
+    P, R = _cup_grasps()
+    placed = PhysicsSpec(**ACRONYM, approach_check=False)
+    r = grasp_trials(cup_scene, franka, placed, P, R, np.zeros(2, int))
+    assert r.outcome.tolist() == [GraspOutcome.SUCCESS, GraspOutcome.NO_CONTACT]
+    one = cup_asset(one_hull=True)
+    state = make_state([(one, resting(one, 0.15, 0.15))])
+    swept = grasp_trials(state, franka, PhysicsSpec(**ACRONYM), P[:1], R[:1], [0])
+    assert swept.outcome[0] == GraspOutcome.COLLIDES_ON_APPROACH
+    assert grasp_trials(state, franka, placed, P[:1], R[:1], [0]).outcome[0] != GraspOutcome.COLLIDES_ON_APPROACH
