@@ -86,8 +86,9 @@ def observed_points(obs: Any, table_margin: float = TABLE_MARGIN) -> tuple[np.nd
     """(points (P, 3) float64 m world, source) of what an observation saw of the objects: the fused cloud's points
     (``"cloud"``) and the centres of the TSDF's observed voxels just behind a surface, −1 < tsdf < 0 with weight > 0
     (``"tsdf"``: the solid a camera saw the front of, within the truncation — what lets a side grasp below the
-    visible top face count); points within ``table_margin`` of the table top (z = 0) or below it dropped.
-    ``source`` names the parts used ("cloud+tsdf", "cloud", "tsdf"; (0, 3) and "none" without either)."""
+    visible top face count); without either, the depth image back-projected (``"depth"``: what an image model
+    saw); points within ``table_margin`` of the table top (z = 0) or below it dropped. ``source`` names the parts
+    used ("cloud+tsdf", "cloud", "tsdf", "depth"; (0, 3) and "none" without any)."""
     parts, names = [], []
     cloud = getattr(obs, "cloud", None)
     if cloud is not None and len(cloud):
@@ -99,6 +100,12 @@ def observed_points(obs: Any, table_margin: float = TABLE_MARGIN) -> tuple[np.nd
         ijk = np.argwhere((w > 0) & (t < 0.0) & (t > -1.0))
         parts.append(np.asarray(g.origin, np.float64) + (ijk + 0.5) * float(g.voxel_size))
         names.append("tsdf")
+    if not parts and getattr(obs, "depth", None) is not None and getattr(obs, "K", None) is not None \
+            and getattr(obs, "T_world_cam", None) is not None:
+        from graspfactory.factory.core.geometry import depth_to_points
+
+        parts.append(depth_to_points(np.asarray(obs.depth), np.asarray(obs.K), np.asarray(obs.T_world_cam))[0])
+        names.append("depth")
     if not parts:
         return np.zeros((0, 3)), "none"
     p = np.concatenate(parts)
@@ -148,6 +155,31 @@ def closing_stats(grasps: Any, points: np.ndarray, gripper: GripperSpec | None =
     ok = counts >= int(min_points)
     top = int(np.argmax(np.asarray(grasps.score, np.float64)))
     return ClosingStats(n, int(ok.sum()), float(ok.mean()), bool(ok[top]), source, g.name, int(min_points))
+
+
+def closes_on_something(grasps: Any, obs: Any, gripper: GripperSpec | None = None, *,
+                        min_points: int = MIN_POINTS) -> np.ndarray:
+    """(N,) bool: which of ``grasps`` (``GraspPredictions``) hold at least ``min_points`` of what ``obs`` saw
+    (:func:`observed_points`) between the fingers of ``gripper`` (default the Franka hand) opened fully — the
+    check :func:`closing_stats` reports. All True when the observation has no cloud, TSDF or depth (nothing to
+    judge by); all False when it saw nothing above the table."""
+    n = len(grasps)
+    pts, src = observed_points(obs)
+    if src == "none":
+        return np.ones(n, bool)
+    g = preset(DEFAULT_GRIPPER) if gripper is None else gripper
+    R = quat_to_matrix(np.asarray(grasps.quat_xyzw, np.float64))
+    return points_between_fingers(pts, np.asarray(grasps.position, np.float64), R, g) >= int(min_points)
+
+
+def drop_closing_on_air(grasps: Any, obs: Any, min_points: int = MIN_POINTS, gripper: GripperSpec | None = None) -> Any:
+    """``grasps`` (``GraspPredictions``, order kept) without those that close on nothing the observation saw
+    (:func:`closes_on_something`): what every grasp family's ``predict`` applies last (its ``closing_points``
+    config, 0 = keep all). A grasp with no observed object between the pads ends ``NO_CONTACT`` whatever its
+    score — e.g. the table-level peaks an image model's decoder or a contact model's table points give."""
+    if min_points <= 0 or len(grasps) == 0:
+        return grasps
+    return grasps.take(np.flatnonzero(closes_on_something(grasps, obs, gripper, min_points=min_points)))
 
 
 def with_closing_stats(pred: Any, obs: Any, gripper: GripperSpec | None = None) -> Any:

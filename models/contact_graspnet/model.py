@@ -25,6 +25,7 @@ from graspfactory.factory.core.frames import matrix_to_quat
 from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.models.augment import rotz, sample_point_indices
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions
+from graspfactory.models.closing import drop_closing_on_air
 from graspfactory.models.config import ModelConfig, resolve_config
 from graspfactory.models.pointnet2 import FeaturePropagation, SetAbstractionMSG, farthest_point_sample, index_points
 from graspfactory.models.precision import FastInference
@@ -61,6 +62,9 @@ class ContactHeadConfig(ModelConfig):
     max_grasps: int = 200  #: CGN num_samples; spread by farthest-point selection
     augment_rotation: bool = True  #: random turn about the vertical through the cloud centre (train only)
     seed: int = 0  #: seed of the point sampling in ``predict``
+    #: observed points (``models.closing``) a grasp's closing region must hold, else it closes on air and is dropped
+    #: (0 = no check)
+    closing_points: int = 3
 
 
 @dataclass(frozen=True)
@@ -227,6 +231,8 @@ class ContactModelBase(FastInference, nn.Module):
         score = torch.sigmoid(out["logit"][0]).cpu().numpy()
         w = self.bin_values[out["width_logits"][0].argmax(-1)].cpu().numpy()
         g = self.decode(out["xyz"][0].cpu().numpy(), score, out["b"][0].cpu().numpy(), out["a"][0].cpu().numpy(), w)
+        # a grasp at a table point (the cloud holds the table) whose pads hold no observed object closes on air
+        g = drop_closing_on_air(g, obs, self.config.closing_points)
         return self.with_provenance(Predictions(grasps=g))
 
 

@@ -22,6 +22,7 @@ from torch import nn
 
 from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.models.base import InputKind, Observation, Predictions
+from graspfactory.models.closing import drop_closing_on_air
 from graspfactory.models.config import ModelConfig, resolve_config
 from graspfactory.models.precision import FastInference
 
@@ -65,6 +66,9 @@ class PlanarConfig(ModelConfig):
     peak_min_distance: int = 20  #: px at input size
     peak_threshold: float = 0.2
     max_predictions: int = 10
+    #: observed points (``models.closing``) a grasp's closing region must hold, else it closes on air and is dropped
+    #: (0 = no check)
+    closing_points: int = 3
 
 
 @dataclass(frozen=True)
@@ -197,6 +201,8 @@ class PlanarGraspModel(FastInference, nn.Module):
             g = pred.grasps
             inside = np.all((g.position >= obs.workspace_min) & (g.position <= obs.workspace_max), axis=1)
             pred = dataclasses.replace(pred, grasps=g.take(inside))
+        # a peak whose pads hold nothing observed (the table around the objects) closes on air, whatever its score
+        pred = dataclasses.replace(pred, grasps=drop_closing_on_air(pred.grasps, obs, c.closing_points))
         return self.with_provenance(pred)
 
 

@@ -28,6 +28,7 @@ from graspfactory.factory.core.frames import matrix_to_quat
 from graspfactory.factory.core.payloads import SceneRecord
 from graspfactory.models.augment import sample_point_indices
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions, SuctionPredictions
+from graspfactory.models.closing import drop_closing_on_air
 from graspfactory.models.config import ModelConfig, resolve_config
 from graspfactory.models.pointnet2 import SharedMLP, farthest_point_sample, index_points, knn
 from graspfactory.models.pointnet2.modules import BatchNormLast
@@ -82,6 +83,9 @@ class SGSINConfig(ModelConfig):
     augment_rotation: bool = True  #: random turn about the vertical through the cloud centre (train only)
     seed: int = 0
     calibration_quantiles: int = 1000
+    #: observed points (``models.closing``) a grasp's closing region must hold, else it closes on air and is dropped
+    #: (0 = no check)
+    closing_points: int = 3
 
 
 SGSIN_PRESETS: dict[str, SGSINConfig] = {
@@ -310,6 +314,7 @@ class SGSIN(FastInference, nn.Module):
             a_s = suc.prod(-1)
             grasps, best_g = self._grasps(pts, out["features"], obj & (a_g > c.graspness_threshold), a_g)
             suction, best_s = self._suction(pts_np, obs, obj & (a_s > c.suction_threshold), a_s)
+        grasps = drop_closing_on_air(grasps, obs, c.closing_points)
         return self.with_provenance(Predictions(grasps=grasps, suction=suction,
                                                 chosen_effector=select_effector(best_g, best_s)))
 

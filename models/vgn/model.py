@@ -41,8 +41,11 @@ from torch import nn
 
 from graspfactory.factory.core.frames import canonical_quat, matrix_to_quat, quat_to_matrix
 from graspfactory.factory.core.payloads import SceneRecord, TSDFGrid
+from graspfactory.labelers.gripper import PRESETS as GRIPPERS
+from graspfactory.labelers.gripper import preset
 from graspfactory.models.augment import rot90_grid, rotz, shift_grid_z
 from graspfactory.models.base import GraspPredictions, InputKind, Observation, Predictions
+from graspfactory.models.closing import TABLE_MARGIN, closing_box, drop_closing_on_air
 from graspfactory.models.config import ModelConfig, resolve_config
 from graspfactory.models.precision import FastInference
 
@@ -86,6 +89,10 @@ class VGNConfig(ModelConfig):
     #: with none between its fingers closes on air whatever its score
     min_between: int = 1
     gripper: str = "franka"  #: the hand of that check and of the air negatives' reach (a ``labelers.gripper`` preset)
+    #: observed points (``models.closing``: the cloud, the TSDF just behind a surface) a predicted grasp's closing
+    #: region must hold, else ``predict`` drops it (0 = no check) — the check every grasp family's ``predict`` ends
+    #: with; stricter than ``min_between``'s lattice, which also counts the 5 mm in front of a surface
+    closing_points: int = 3
     min_height: float = 0.0  #: m, world z; voxel centres below (inside the table, top at z = 0) are masked
     max_predictions: int = 64
 
@@ -186,8 +193,6 @@ class VGN(FastInference, nn.Module):
             raise ValueError(f"VGNConfig.air_negatives must be in [0, max_grasps = {c.max_grasps}), got {c.air_negatives}")
         if not c.reach_out > 0:
             raise ValueError(f"VGNConfig.reach_out must be > 0 m, got {c.reach_out}")
-        from graspfactory.labelers.gripper import PRESETS as GRIPPERS
-
         if c.gripper not in GRIPPERS:
             raise ValueError(f"VGNConfig.gripper: unknown gripper preset {c.gripper!r}; known: {', '.join(sorted(GRIPPERS))}")
         self.config = c
@@ -393,9 +398,10 @@ class VGN(FastInference, nn.Module):
             raise ValueError("vgn needs a TSDF grid in the observation (Observation.tsdf is None)")
         x = torch.from_numpy(encode_tsdf(obs.tsdf))[None, None].to(self._device())
         out = self.infer({"tsdf": x}, precision)
-        return self.with_provenance(Predictions(grasps=decode(
-            out["quality"][0].cpu().numpy(), out["rotation"][0].cpu().numpy(), out["width"][0].cpu().numpy(),
-            obs.tsdf, self.config)))
+        g = decode(out["quality"][0].cpu().numpy(), out["rotation"][0].cpu().numpy(), out["width"][0].cpu().numpy(),
+                   obs.tsdf, self.config)
+        g = drop_closing_on_air(g, obs, self.config.closing_points, preset(self.config.gripper))
+        return self.with_provenance(Predictions(grasps=g))
 
     def target_maps(self, sample: dict[str, np.ndarray], radius: int = 2) -> dict[str, np.ndarray]:
         """Perfect network outputs for a sample: quality 1 in a (2r+1)³ cube around each positive voxel.
@@ -493,8 +499,6 @@ def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
 def reach(gripper: str) -> float:
     """m: the farthest point of a gripper's closing region from its grasp centre (``models.closing.closing_box``):
     an object farther than this from a centre lies between the fingers of no grasp centred there (Franka 5.8 cm)."""
-    from graspfactory.labelers.gripper import preset
-    from graspfactory.models.closing import closing_box
 
     half, c = closing_box(preset(gripper))
     return float(np.linalg.norm(np.abs(c) + half))
@@ -555,18 +559,22 @@ def air_voxels(x: np.ndarray, voxel_size: float, config: VGNConfig, *, exclude: 
 def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.ndarray, gripper: str) -> np.ndarray:
     """(N,) int64: samples of each grasp's closing region (``models.closing.closing_box``, a lattice at most one
     voxel apart along each axis) that fall in an observed object voxel — at most 5 mm in front of the surface or
-    behind it within the truncation, above the table top (z = 0) — of ``grid``. 0: nothing observed between the
+    behind it within the truncation, farther above the table top (z = 0) than from that surface, so not the table's
+    own band — of ``grid``. 0: nothing observed between the
     fingers. Grid look-ups only (no KD-tree): well under a millisecond for a few dozen grasps at 40³."""
-    from graspfactory.labelers.gripper import preset
-    from graspfactory.models.closing import TABLE_MARGIN, closing_box
 
     N = len(position)
     if N == 0:
         return np.zeros(0, np.int64)
     vs = float(grid.voxel_size)
     t, w = np.asarray(grid.tsdf), np.asarray(grid.weight)
-    band = 0.005 / max(float(grid.truncation), 1e-9)
-    occ = (w > 0) & (t < band) & (t > -1.0)
+    trunc = max(float(grid.truncation), 1e-9)
+    occ = (w > 0) & (t < 0.005 / trunc) & (t > -1.0)
+    # not the table: a voxel whose nearest observed surface (|tsdf| · truncation away) may be the table top is no
+    # object voxel — the table's own surface band reaches up to half a voxel above z = 0 + TABLE_MARGIN, and a
+    # lattice sample there would count a grasp that closes on the bare table as holding something (issue 30)
+    zc = np.asarray(grid.origin, np.float64)[2] + (np.arange(occ.shape[2]) + 0.5) * vs
+    occ &= (zc[None, None, :] - np.abs(t) * trunc) > TABLE_MARGIN
     half, c0 = closing_box(preset(gripper))
     axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / vs)) + 1)) for h in half]
     local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + c0  # (S, 3) grasp frame

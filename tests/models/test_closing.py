@@ -12,9 +12,11 @@ from graspfactory.factory.testing.labelers import box_asset, make_state, resting
 from graspfactory.labelers.gripper import preset
 from graspfactory.models.base import GraspPredictions, Observation, Predictions
 from graspfactory.models.closing import (
+    closes_on_something,
     closing_box,
     closing_stats,
     dataset_gripper,
+    drop_closing_on_air,
     observed_points,
     points_between_fingers,
     true_points,
@@ -94,6 +96,32 @@ def test_observed_points_use_cloud_and_tsdf_and_drop_the_table(box_record):
     assert observed_points(Observation())[1] == "none"
 
 
+def test_observed_points_fall_back_to_the_depth_image(box_record):
+    """An image model's observation (depth, K, pose; no cloud, no TSDF): the back-projected depth, the box's top
+    face at z = 0.06 among it, the table dropped."""
+    obs = Observation.from_record(box_record)
+    pts, src = observed_points(dataclasses.replace(obs, cloud=None, tsdf=None))
+    assert src == "depth" and len(pts) and pts[:, 2].min() > 0.003
+    assert np.isclose(pts[:, 2].max(), 0.06, atol=1e-6)
+
+
+def test_drop_closing_on_air_keeps_what_holds_the_box(box_record):
+    """The 5 × 3 × 6 cm box at (0.15, 0.15): a grasp 1 cm below its top is kept, one 3 cm above the top and one on
+    the bare table 8 cm beside it are dropped (order kept); the same on the depth image alone; min_points 0 keeps
+    all; an observation with nothing to judge by keeps all."""
+    g = _grasps([[0.15, 0.15, 0.08], [0.15, 0.15, 0.05], [0.23, 0.15, 0.005], [0.15, 0.15, 0.045]],
+                [0.9, 0.8, 0.7, 0.6])
+    obs = Observation.from_record(box_record)
+    assert closes_on_something(g, obs).tolist() == [False, True, False, True]
+    kept = drop_closing_on_air(g, obs)
+    assert kept.score.tolist() == pytest.approx([0.8, 0.6])
+    depth_only = dataclasses.replace(obs, cloud=None, tsdf=None)
+    assert closes_on_something(g, depth_only).tolist() == [False, True, False, True]
+    assert len(drop_closing_on_air(g, obs, min_points=0)) == 4
+    assert len(drop_closing_on_air(g, Observation())) == 4
+    assert len(drop_closing_on_air(GraspPredictions.empty(), obs)) == 0
+
+
 def test_labels_of_the_synthetic_box_scene_agree_with_the_check(box_record):
     """Every positive label holds observed box points between the fingers; every air / table negative none."""
     g = box_record.labels.grasps
@@ -132,3 +160,35 @@ def test_dataset_gripper():
     assert dataset_gripper(D()).name == "robotiq_2f85"
     assert dataset_gripper(Custom()).max_opening == 0.06
     assert dataset_gripper([]).name == "franka"
+
+
+@pytest.mark.parametrize("name,config,threshold", [
+    ("vgn", "lite", {"quality_threshold": 0.0, "min_width": -1.0}),
+    ("grconvnet", "lite", {"peak_threshold": -1e9}),
+    ("transcnn", "lite", {"peak_threshold": -1e9}),
+    ("contact_graspnet", {"preset": "lite", "num_points": 512, "sa_npoints": [128, 32, 8]}, {"score_threshold": 0.0}),
+    ("cgt", {"preset": "lite", "num_points": 512}, {"score_threshold": 0.0}),
+    ("sgsin", {"preset": "lite", "num_points": 512, "graspness_threshold": -1.0}, {}),
+])
+def test_every_family_predict_drops_grasps_that_close_on_air(name, config, threshold, tilted_record):
+    """Untrained, thresholds off: whatever a family's decoder ranks, its ``predict`` proposes no grasp whose pads
+    hold nothing the observation saw (``models.closing``, the stats ``predict_with_plan`` reports); with the check
+    off (``closing_points=0``) the contact models propose such grasps (at the table's points). (Untrained, the image
+models' flat maps give at most a peak and SGSIN's objectness no seed; ``test_closes_on_something.py`` trains them.)"""
+    import torch
+
+    from graspfactory.models.registry import build_model
+
+    torch.manual_seed(0)
+    m = build_model(name, config).eval()
+    obs = Observation.from_record(tilted_record)
+    m.config = m.config.replace(**threshold)
+    pts, _ = observed_points(obs)
+    g = m.predict(obs).grasps
+    assert closing_stats(g, pts).closing == len(g)
+    m.config = m.config.replace(closing_points=0, **({"min_between": 0} if name == "vgn" else {}))
+    raw = m.predict(obs).grasps
+    assert len(raw) >= len(g)
+    if name in ("vgn", "contact_graspnet", "cgt"):  # VGN: air near the box; contact models: the table's points
+        assert len(raw) > len(g) and closing_stats(raw, pts).closing == len(g)
+        assert name == "vgn" or len(g) > 0

@@ -83,10 +83,13 @@ def test_cpu_features_agree_with_proc_cpuinfo():
 # ----------------------------------------------------------------------------------------- every model
 
 _STEPS = {"grconvnet": 20, "transcnn": 20, "vgn": 20, "contact_graspnet": 10, "cgt": 10, "sgsin": 10}
-#: decoding thresholds at 0 so that a briefly trained model still predicts (the comparison needs grasps)
-_OPEN = {"grconvnet": {"peak_threshold": 0.0}, "transcnn": {"peak_threshold": 0.0}, "vgn": {"quality_threshold": 0.0, "min_width": -1.0, "min_between": 0},
-         "contact_graspnet": {"score_threshold": 0.0}, "cgt": {"score_threshold": 0.0},
-         "sgsin": {"graspness_threshold": 0.0, "suction_threshold": 0.0}}
+#: decoding thresholds at 0 and the closing checks off (``closing_points``, VGN's ``min_between``) so that a briefly
+#: trained model still predicts (the comparison of the precisions needs grasps, wherever they close)
+_NO_CHECK = {"closing_points": 0}
+_OPEN = {"grconvnet": {"peak_threshold": 0.0, **_NO_CHECK}, "transcnn": {"peak_threshold": 0.0, **_NO_CHECK},
+         "vgn": {"quality_threshold": 0.0, "min_width": -1.0, "min_between": 0, **_NO_CHECK},
+         "contact_graspnet": {"score_threshold": 0.0, **_NO_CHECK}, "cgt": {"score_threshold": 0.0, **_NO_CHECK},
+         "sgsin": {"graspness_threshold": 0.0, "suction_threshold": 0.0, **_NO_CHECK}}
 
 
 def _learned() -> list[str]:
