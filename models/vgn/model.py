@@ -499,7 +499,6 @@ def grasp_centre_mask(grid: TSDFGrid, config: VGNConfig) -> np.ndarray:
 def reach(gripper: str) -> float:
     """m: the farthest point of a gripper's closing region from its grasp centre (``models.closing.closing_box``):
     an object farther than this from a centre lies between the fingers of no grasp centred there (Franka 5.8 cm)."""
-
     half, c = closing_box(preset(gripper))
     return float(np.linalg.norm(np.abs(c) + half))
 
@@ -560,9 +559,8 @@ def between_fingers_counts(grid: TSDFGrid, position: np.ndarray, quat_xyzw: np.n
     """(N,) int64: samples of each grasp's closing region (``models.closing.closing_box``, a lattice at most one
     voxel apart along each axis) that fall in an observed object voxel — at most 5 mm in front of the surface or
     behind it within the truncation, farther above the table top (z = 0) than from that surface, so not the table's
-    own band — of ``grid``. 0: nothing observed between the
-    fingers. Grid look-ups only (no KD-tree): well under a millisecond for a few dozen grasps at 40³."""
-
+    own band — of ``grid``. 0: nothing observed between the fingers. Grid look-ups only (no KD-tree): well under a
+    millisecond for a few dozen grasps at 40³."""
     N = len(position)
     if N == 0:
         return np.zeros(0, np.int64)

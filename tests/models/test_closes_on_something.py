@@ -6,6 +6,11 @@ the observation saw (``models.closing``, what ``predict`` reports in ``Predictio
 The fast default suite checks this after the one-batch overfits (VGN: ``test_vgn.py``; SGSIN: ``test_sgsin.py``);
 these train on many scenes and take minutes each (slow). VGN's own test on rendered boxes and clutter removal is
 ``test_vgn_clutter.py``.
+
+The thresholds are off, so the decoders also emit what the model itself scores as no grasp (the table around the
+boxes: image peaks at scores 0.004–0.08, VGN voxels at the grid's edge at ≤ 0.002, contact models' table points);
+every family's ``predict`` drops those whose pads hold nothing observed (``closing_points``, ``models.closing``),
+which is what this asserts, and the true boxes must agree (docs/MODELS.md, "VGN closed on air (issue 30)").
 """
 
 from __future__ import annotations
@@ -43,6 +48,8 @@ def test_trained_model_does_not_close_on_air(name, config, steps, threshold, tmp
     for r in recs[32:]:
         g = m.predict(Observation.from_record(r)).grasps
         seen, true = between_fingers(Predictions(grasps=g.take(np.arange(min(10, len(g))))), r)
+        # predict's own check (``closing_points``): no proposal without observed object points between the pads
+        assert seen.closing == seen.proposals, seen
         tops.append(bool(seen.top) and bool(true.top))
         shares.append(true.share)
     assert np.mean(tops) >= 0.75 and np.mean(shares) >= 0.6, (tops, shares)

@@ -231,3 +231,19 @@ def test_decoding_drops_grasps_with_nothing_between_the_fingers(three_box_record
     old = m.config.replace(reach_out=1.0)
     assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old.replace(min_between=0))) == 1  # in the air
     assert len(decode(q, rot, np.full_like(q, 4.0), rec.tsdf, old)) == 0
+
+
+def test_the_table_is_no_object_to_the_check(box_record):
+    """Grasps on the bare table, 10 cm from the box, approach tilted 0.2 rad: the table's own surface band (the voxel
+    centred 1.6 mm above z = 0 reaches 6.3 mm up) holds nothing between the fingers; the box's labels still do."""
+    from graspfactory.factory.core.frames import frame_from_axes, matrix_to_quat
+    from graspfactory.models.vgn.model import between_fingers_counts
+
+    a = np.array([0.02, -0.21, -0.98]) / np.linalg.norm([0.02, -0.21, -0.98])
+    x = np.array([-0.99, -0.15, 0.01])
+    R = frame_from_axes(a, x - a * (x @ a))
+    pos = np.array([[0.05, 0.05, 0.002], [0.25, 0.05, 0.002], [0.05, 0.25, 0.004]])
+    q = np.repeat(matrix_to_quat(R[None]), len(pos), 0)
+    assert between_fingers_counts(box_record.tsdf, pos, q, "franka").tolist() == [0, 0, 0]
+    g = box_record.labels.grasps
+    assert np.all(between_fingers_counts(box_record.tsdf, g.position[g.success], g.quat_xyzw[g.success], "franka") > 0)
