@@ -31,6 +31,17 @@ from graspfactory.reports.viewer import cli as viewer_cli
 if TYPE_CHECKING:
     from graspfactory.factory.pipeline.generate import GenerateResult
 
+RELABEL_EXAMPLES = """\
+examples:
+  graspfactory relabel acronym.zarr --spec scene_specs/single-object.yaml --out acronym-ours.zarr
+      ACRONYM's grasps (graspfactory convert acronym) judged by the Franka hand and ACRONYM's shake protocol
+  graspfactory relabel data/pile.zarr --spec my_gripper.yaml --out data/pile-mine.zarr
+      your own gripper and physics (a YAML with `gripper:` and `labels:` is enough) on a generated dataset
+
+The source's outcome columns are kept in each shard's manifest entry and its spec hash in the provenance;
+`graspfactory inspect OUT` shows the new label rates.
+"""
+
 GENERATE_EXIT = """\
 exit status:
   0  every planned scene was written (or a finished dataset was resumed)
@@ -360,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("relabel", help="judge a dataset's grasps again with a spec's gripper and labels.grasps",
                        description="Keep DATA's scenes and grasp poses; write at --out a dataset whose grasp outcomes "
-                       "(collision, force closure, trial) are SPEC's (docs/LABELERS.md). Rerunning resumes.")
+                       "(collision, force closure, trial) are SPEC's (docs/LABELERS.md). Rerunning resumes.",
+                       epilog=RELABEL_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("data", metavar="DATA", help="source dataset (generated or converted)")
     r.add_argument("--spec", required=True, metavar="SPEC", help="YAML with gripper and labels (a scene spec will do)")
     r.add_argument("--out", required=True, metavar="URL", help="new dataset location")
