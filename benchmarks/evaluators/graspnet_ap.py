@@ -172,11 +172,7 @@ class GraspNetAP:
         p = ctx.params if isinstance(ctx.params, GraspNetAPParams) else GraspNetAPParams()
         if p.cloud not in ("fused", "view"):
             raise ValueError(f"graspnet_ap.cloud: {p.cloud!r} is not one of: fused, view")
-        self.p, self.gripper = p, gripper_of(ctx)
-        self.views: list[dict] = []
-        self.ranked: list[pd.DataFrame] = []
-        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        self.bad, self.judged = 0, 0
+        self.p, self.gripper, self.tally = p, gripper_of(ctx), APTally()
         return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
@@ -186,16 +182,35 @@ class GraspNetAP:
         return True
 
     def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
-        p, rec, v = self.p, view.record, view.view
-        vs = score_view(self.scene, pred.grasps, p, self.gripper)
+        vs = score_view(self.scene, pred.grasps, self.p, self.gripper)
+        bad = int((vs.ranked["collision"] | vs.ranked["empty"]).sum()) if len(vs.ranked) else 0
+        self.tally.add(view, vs, self.p.mu, bad, model_s)
+
+    def evaluate(self) -> EvalResult:
+        return self.tally.result(self.name, self.p.mu, self.p.top_k)
+
+
+class APTally:
+    """The judged views of one cell (shared by ``graspnet_ap`` and ``pad_contact_ap``): per split the views'
+    (top_k, len(mu)) accuracy arrays, a row per view, the ranked grasps, and how many judged grasps were bad."""
+
+    def __init__(self) -> None:
+        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
+        self.views: list[dict] = []
+        self.ranked: list[pd.DataFrame] = []
+        self.bad = self.judged = 0
+
+    def add(self, view: View, vs: ViewScore, mu: Sequence[float], bad: int, model_s: float) -> None:
+        """One view's score ``vs``; ``bad`` of its judged grasps collide (or are empty)."""
+        rec, v = view.record, view.view
         self.accs["all"].append(vs.accuracy)
         self.accs[view.split].append(vs.accuracy)
-        self.bad += int((vs.ranked["collision"] | vs.ranked["empty"]).sum()) if len(vs.ranked) else 0
+        self.bad += bad
         self.judged += len(vs.ranked)
         row = {"scene": int(rec.index), "view": v, "split": view.split, "n_predicted": vs.n_predicted,
                "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
                "model_s": model_s, "judge_s": vs.judge_s}
-        for i, m in enumerate(p.mu):
+        for i, m in enumerate(mu):
             row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
         self.views.append(row)
         r = vs.ranked.copy()
@@ -203,10 +218,10 @@ class GraspNetAP:
         r.insert(0, "scene", int(rec.index))
         self.ranked.append(r)
 
-    def evaluate(self) -> EvalResult:
+    def result(self, name: str, mu: Sequence[float], top_k: int) -> EvalResult:
         if not self.accs["all"]:
-            raise ValueError("graspnet_ap: the test dataset has no scenes")
-        return ap_result(self.accs, self.p.mu, self.p.top_k, self.bad, self.judged, self.views, self.ranked)
+            raise ValueError(f"{name}: the test dataset has no scenes")
+        return ap_result(self.accs, mu, top_k, self.bad, self.judged, self.views, self.ranked)
 
 
 def ap_result(accs: dict[str, list[np.ndarray]], mu: Sequence[float], top_k: int, bad: int, judged: int,

@@ -31,7 +31,7 @@ import pandas as pd
 from graspfactory.benchmarks.evaluators._geometry import pose_nms, precision_at_k, rank_by_score, top_per_group
 from graspfactory.benchmarks.evaluators._judge import GRASPNET_MU, SceneJudge
 from graspfactory.benchmarks.evaluators.base import EVALUATORS, EvalContext, EvalResult, MetricInfo, Output
-from graspfactory.benchmarks.evaluators.graspnet_ap import ap_result
+from graspfactory.benchmarks.evaluators.graspnet_ap import APTally, ViewScore
 from graspfactory.benchmarks.evaluators.views import View, ViewSelection, gripper_of
 from graspfactory.factory.core.frames import quat_to_matrix
 from graspfactory.factory.core.payloads import SceneRecord
@@ -50,17 +50,6 @@ class PadContactAPParams:
     cloud: str = "fused"  #: "fused" (what the models train on) | "view" (only that view's cloud)
     approach: float = 0.05  #: m, approach distance of the collision check
     open_margin: float = 0.005  #: m per side added to the predicted width for the open hand
-
-
-@dataclass(frozen=True)
-class ViewScore:
-    """The judged top-k of one view: accuracy (top_k, len(mu)) precision@k; ranked rows for the raw table."""
-
-    accuracy: np.ndarray
-    ranked: pd.DataFrame
-    n_predicted: int
-    n_after_nms: int
-    judge_s: float
 
 
 def score_view(judge: SceneJudge, grasps: GraspPredictions, p: PadContactAPParams) -> ViewScore:
@@ -110,11 +99,7 @@ class PadContactAP:
         p = ctx.params if isinstance(ctx.params, PadContactAPParams) else PadContactAPParams()
         if p.cloud not in ("fused", "view"):
             raise ValueError(f"pad_contact_ap.cloud: {p.cloud!r} is not one of: fused, view")
-        self.p, self.gripper = p, gripper_of(ctx)
-        self.views: list[dict] = []
-        self.ranked: list[pd.DataFrame] = []
-        self.accs: dict[str, list[np.ndarray]] = {"all": [], "seen": [], "novel": []}
-        self.collisions, self.judged = 0, 0
+        self.p, self.gripper, self.tally = p, gripper_of(ctx), APTally()
         return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
@@ -124,24 +109,8 @@ class PadContactAP:
         return True
 
     def process(self, view: View, pred: Predictions | None, model_s: float) -> None:
-        p, rec, v = self.p, view.record, view.view
-        vs = score_view(self.judge, pred.grasps, p)
-        self.accs["all"].append(vs.accuracy)
-        self.accs[view.split].append(vs.accuracy)
-        self.collisions += int(vs.ranked["collision"].sum())
-        self.judged += len(vs.ranked)
-        row = {"scene": int(rec.index), "view": v, "split": view.split, "n_predicted": vs.n_predicted,
-               "n_after_nms": vs.n_after_nms, "n_judged": len(vs.ranked), "ap": float(vs.accuracy.mean()),
-               "model_s": model_s, "judge_s": vs.judge_s}
-        for i, m in enumerate(p.mu):
-            row[f"ap_mu_{m:.1f}"] = float(vs.accuracy[:, i].mean())
-        self.views.append(row)
-        r = vs.ranked.copy()
-        r.insert(0, "view", v)
-        r.insert(0, "scene", int(rec.index))
-        self.ranked.append(r)
+        vs = score_view(self.judge, pred.grasps, self.p)
+        self.tally.add(view, vs, self.p.mu, int(vs.ranked["collision"].sum()), model_s)
 
     def evaluate(self) -> EvalResult:
-        if not self.accs["all"]:
-            raise ValueError("pad_contact_ap: the test dataset has no scenes")
-        return ap_result(self.accs, self.p.mu, self.p.top_k, self.collisions, self.judged, self.views, self.ranked)
+        return self.tally.result(self.name, self.p.mu, self.p.top_k)

@@ -20,6 +20,7 @@ AP_t = mean precision@k over k and views; the AP = mean over t; split by scene a
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -137,15 +138,16 @@ def _metrics(name: str, judge: str) -> tuple[MetricInfo, ...]:
                        "parallel gripper over the suction cup; only for such models"))
 
 
-class _SuctionAPBase:
+class _SuctionAPBase(ABC):
     """The view pass of both suction APs; subclasses say how one view is judged (:meth:`score`)."""
 
     name: ClassVar[str]
     needs: ClassVar[frozenset] = frozenset({Output.SUCTION})
     Params: ClassVar[type] = SuctionAPParams
 
+    @abstractmethod
     def score(self, view: View, suction: SuctionPredictions) -> tuple[np.ndarray, pd.DataFrame]:
-        raise NotImplementedError
+        """(accuracy (top_k, len(thresholds)), ranked rows) of one view's suction predictions."""
 
     @classmethod
     def selection(cls, params: object) -> ViewSelection:

@@ -22,15 +22,12 @@ import numpy as np
 import pytest
 
 from graspfactory.benchmarks.evaluators import graspnet_ap as gap
-from graspfactory.factory.camera import look_at
 from graspfactory.factory.converters import graspnet as gn
 from graspfactory.factory.core.frames import invert_transform, quat_to_matrix
-from graspfactory.factory.core.payloads import DepthViews
-from graspfactory.factory.testing.labelers import clutter_state, make_record
 from graspfactory.labelers import graspnet_rule as gr
 from graspfactory.labelers.gripper import preset
 
-from . import venvs
+from .conftest import clutter_record
 from .dexnet_models import exported_assets, write_dexnet_models
 
 pytestmark = pytest.mark.slow
@@ -42,21 +39,8 @@ SCENES = (11, 12, 13)
 MODELS = ("oracle", "antipodal", "random")
 
 
-@pytest.fixture(scope="module")
-def reference_python():
-    try:
-        return venvs.ensure("graspnetapi-1.2.11", venvs.GRASPNETAPI)
-    except Exception as e:  # a build that fails is a failure, not a skip: the comparison is the point
-        pytest.fail(f"could not build the graspnetAPI reference environment: {e}")
-
-
 def _record(seed: int):
-    st = clutter_state(np.random.default_rng(seed), n=4)
-    rec = make_record(st, cloud_points=2000, seed=seed, index=seed)
-    T = look_at(np.array([0.15, -0.25, 0.55]), np.array([0.15, 0.15, 0.0]), up=(0, 0, 1))[None]
-    views = DepthViews(K=np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]]), T_world_cam=T,
-                       depth=np.full((1, 120, 160), 0.6, np.float32), mask=np.full((1, 120, 160), -1, np.int16))
-    return rec, dataclasses.replace(rec, views=views)
+    return clutter_record(seed, (0.15, -0.25, 0.55), cloud_points=2000)
 
 
 def _predictions(name: str, rec, gripper):

@@ -16,7 +16,6 @@ and predictor within 1 AP point.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import subprocess
 from pathlib import Path
@@ -26,17 +25,14 @@ import pytest
 
 from graspfactory.benchmarks.evaluators import suction_ap as sap
 from graspfactory.benchmarks.evaluators.views import observation, predict_with_truth
-from graspfactory.factory.camera import look_at
 from graspfactory.factory.converters import graspnet as gn
 from graspfactory.factory.core.frames import invert_transform
-from graspfactory.factory.core.payloads import DepthViews
-from graspfactory.factory.testing.labelers import clutter_state, make_record
 from graspfactory.labelers.gripper import preset
 from graspfactory.labelers.suctionnet_rule import SuctionNetScene
 from graspfactory.models.base import SuctionPredictions
 from graspfactory.models.registry import build_model
 
-from . import venvs
+from .conftest import clutter_record
 
 pytestmark = pytest.mark.slow
 pytest.importorskip("open3d")
@@ -47,21 +43,8 @@ SCENES = (21, 22, 23)
 PREDICTORS = ("oracle", "jittered", "cloud")
 
 
-@pytest.fixture(scope="module")
-def reference_python():
-    try:
-        return venvs.ensure("graspnetapi-1.2.11", venvs.GRASPNETAPI)
-    except Exception as e:  # a build that fails is a failure, not a skip: the comparison is the point
-        pytest.fail(f"could not build the graspnetAPI reference environment: {e}")
-
-
 def _record(seed: int):
-    st = clutter_state(np.random.default_rng(seed), n=4)
-    rec = make_record(st, cloud_points=1500, seed=seed, index=seed)
-    T = look_at(np.array([0.35, -0.2, 0.5]), np.array([0.15, 0.15, 0.0]), up=(0, 0, 1))[None]
-    views = DepthViews(K=np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]]), T_world_cam=T,
-                       depth=np.full((1, 120, 160), 0.6, np.float32), mask=np.full((1, 120, 160), -1, np.int16))
-    return dataclasses.replace(rec, views=views)
+    return clutter_record(seed, (0.35, -0.2, 0.5), cloud_points=1500)[1]
 
 
 def _unique(score: np.ndarray) -> np.ndarray:
