@@ -1,8 +1,8 @@
 """Physics grasp trials in MuJoCo with a floating parallel-jaw hand.
 
-The model is the scene (``factory.scene.mjcf.scene_mjspec``: plane table, one free body per object with
-its convex parts) plus a hand built from the same :class:`GripperSpec` boxes the FCL check uses
-(:mod:`labelers.hand_model` builds it; this module runs the trials):
+The model is the scene (``factory.scene.mjcf.scene_mjspec``: plane table, one free body per object with its convex
+parts) plus a hand built from the same :class:`GripperSpec` boxes the FCL check uses (:mod:`labelers.hand_model`
+builds it; this module runs the trials):
 
 * body ``gf_hand`` (free joint, gravity-compensated, mass ``gripper.mass``), whose frame **is** the grasp
   frame (origin at the grasp centre, +z approach, +x closing); it carries the palm box;
@@ -11,23 +11,23 @@ its convex parts) plus a hand built from the same :class:`GripperSpec` boxes the
 * a mocap body ``gf_target`` welded to the hand: the trial moves the target, the weld drags the hand,
   so the hand has real velocities and friction can lift an object.
 
-Hand geoms collide with objects and the table but not with each other (contype 2 / conaffinity 1).
-
-One trial (:meth:`GraspSimulator.trial`; batches: :func:`grasp_trials`) tests a hold: restore the saved scene
-exactly (``mj_resetData`` + saved qpos/qvel); sweep the open hand kinematically from ``pregrasp`` m back along −z
-to the grasp pose, contact-checking every 2 mm (any hand contact → ``COLLIDES_ON_APPROACH``), so the hand starts
-at rest exactly at the pose; close the fingers' targets at a finite speed (0.3 s per stroke: no tunnelling through
-a 1 cm plate) and squeeze until they stop under the force limit; lift ``lift`` m in world +z (or VGN's retreat,
-``PhysicsSpec.retreat``) over ``lift_time`` (>= 0.5 s), hold ``hold_time`` (>= 0.25 s), optionally shake, and
-classify. The trial's rules are spec fields (``PhysicsSpec``: ``approach_clearance``, ``retreat``,
-``success_rule``, ``min_width``; ``docs/LABELERS.md``); the hand is the gripper's convex collision parts
+Hand geoms collide with objects and the table but not with each other (contype 2 / conaffinity 1). One trial
+(:meth:`GraspSimulator.trial`; batches: :func:`grasp_trials`) tests a hold: restore the saved scene exactly
+(``mj_resetData`` + saved qpos/qvel); sweep the open hand kinematically from ``pregrasp`` m back along −z to the grasp
+pose, contact-checking every 2 mm (any hand contact → ``COLLIDES_ON_APPROACH``), so the hand starts at rest exactly at
+the pose; close the fingers' targets at a finite speed (0.3 s per stroke: no tunnelling through a 1 cm plate) and
+squeeze until they stop under the force limit; lift ``lift`` m in world +z (or VGN's retreat, ``PhysicsSpec.retreat``)
+over ``lift_time`` (>= 0.5 s), hold ``hold_time`` (>= 0.25 s), optionally shake, and classify. The trial's rules are
+spec fields (``PhysicsSpec``: ``approach_clearance``, ``retreat``, ``success_rule``, ``min_width``,
+``contact_margin``; ``docs/LABELERS.md``); the hand is the gripper's convex collision parts
 (``labelers.gripper.collision_parts``: boxes, or Franka's own meshes as mesh geoms). Outcomes:
 :class:`factory.core.payloads.GraspOutcome`. Friction does not creep: MuJoCo's noslip solver runs
-``PhysicsSpec.noslip`` iterations per step, so a held grasp stays held however long the hold (a 2 s hold gives
-the outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`labelers.hand_model.PAD_SOLREF`) wins over the objects'
-0.02 through explicit contact pairs (:func:`labelers.hand_model.add_pad_pairs`: one ``<pair>`` per pad and table/object geom, carrying the
-pads' solref/solimp); the pair friction is MuJoCo's own ``max(pad, object)`` — the pads' 0 leaves each object's own.
-Pairs mean the same on MuJoCo 3.x and 4.x (4.1 removed ``geom/solmix``, which did this before).
+``PhysicsSpec.noslip`` iterations per step, so a held grasp stays held however long the hold (a 2 s hold gives the
+outcomes of a 0.25 s one). The pads' contact softness (solref 0.008, :data:`labelers.hand_model.PAD_SOLREF`) wins over
+the objects' 0.02 through explicit contact pairs (:func:`labelers.hand_model.add_pad_pairs`: one ``<pair>`` per pad
+and table/object geom, carrying the pads' solref/solimp); the pair friction is MuJoCo's own ``max(pad, object)`` — the
+pads' 0 leaves each object's own. Pairs mean the same on MuJoCo 3.x and 4.x (4.1 removed ``geom/solmix``, which did
+this before).
 
 * ``NO_CONTACT`` — closed on nothing (or to under 10 % of the max opening, VGN's test);
   ``OBJECT_EJECTED`` when, in addition, the target object was pushed more than 2 cm;
@@ -36,13 +36,12 @@ Pairs mean the same on MuJoCo 3.x and 4.x (4.1 removed ``geom/solmix``, which di
   rose less than ``hold · lift``; ``DROPPED_ON_SHAKE`` — lost during the shake;
 * ``SUCCESS`` — held, risen >= ``hold · lift`` (and through the shake).
 
-Trials are independent: every one starts from the same saved state with zeroed warm starts, so the same
-inputs give the same outcomes (MuJoCo is deterministic on one thread).
-
-Speed: objects out of reach of a trial (``PhysicsSpec.isolate``) are frozen for it (see
-:meth:`GraspSimulator._isolate`); object contacts use condim 3 (:data:`OBJECT_CONDIM`) and pad contacts condim 4
-(sliding + torsional, no rolling friction); closing jumps to the full stroke once both finger servos push at their
-force limit (the same clipped force, :meth:`GraspSimulator._saturated`).
+Trials are independent: every one starts from the same saved state with zeroed warm starts, so the same inputs give
+the same outcomes (MuJoCo is deterministic on one thread). Speed: objects out of reach of a trial
+(``PhysicsSpec.isolate``) are frozen for it (see :meth:`GraspSimulator._isolate`); object contacts use condim 3
+(:data:`OBJECT_CONDIM`) and pad contacts condim 4 (sliding + torsional, no rolling friction); closing jumps to the
+full stroke once both finger servos push at their force limit (the same clipped force,
+:meth:`GraspSimulator._saturated`).
 """
 
 from __future__ import annotations
@@ -142,27 +141,14 @@ class GraspSimulator:
         # creep-free friction: noslip iterations after the main solver (friction without the soft-constraint drift)
         sm.model.opt.noslip_iterations = int(p.noslip)
         sm.model.opt.impratio = float(p.impratio)
+        if p.contact_margin > 0:  # every pair is a pad pair (labelers.hand_model.add_pad_pairs)
+            sm.model.pair_margin[:] = float(p.contact_margin)
         self.sm, self.model, self.data = sm, sm.model, sm.data
         m = self.model
-        name2id = mujoco.mj_name2id
-        self.hand_body = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_hand")
-        self.mocap_id = int(m.body_mocapid[name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_target")])
-        jh = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "gf_hand_joint")
-        self.hand_qadr, self.hand_vadr = int(m.jnt_qposadr[jh]), int(m.jnt_dofadr[jh])
-        fj = [name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"gf_finger_{s}_joint") for s in ("left", "right")]
-        self.finger_qadr = [int(m.jnt_qposadr[j]) for j in fj]
-        self.finger_dof = [int(m.jnt_dofadr[j]) for j in fj]
-        self.act = [name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"gf_finger_{s}_act") for s in ("left", "right")]
-        hand_bodies = {self.hand_body} | {name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"gf_finger_{s}") for s in
-                                          ("left", "right")}
-        self.geom_hand = np.isin(m.geom_bodyid, list(hand_bodies))
-        self.geom_finger = np.zeros(m.ngeom, np.int8)  # 1 left, 2 right
-        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_left")] = 1
-        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_right")] = 2
+        self._index_hand(m)
         self.geom_object = sm.geom_object
         self.K = sm.num_objects
-        self._protocol()  # before settling: a free-floating object (object-level data: no table) stays where it is
-        # settle the scene once (hand parked far away) and save the state every trial restores
+        self._protocol()  # before settling: a free-floating object (no table) stays where it is; then settle once
         mujoco.mj_resetData(m, self.data)
         mujoco.mj_forward(m, self.data)
         for _ in range(int(round(settle_time / p.timestep))):
@@ -205,6 +191,25 @@ class GraspSimulator:
         self.derived0 = {f: getattr(m, f).copy() for f in FROZEN_DERIVED}
         self._lift_z = 1.0  # world-z share of the retreat of the current trial (the rise the hold test asks for)
         self._hand_points = np.concatenate([v for _, v in collision_parts(gripper)])  # open hand, grasp frame
+
+    def _index_hand(self, m) -> None:  # noqa: ANN001 - an mujoco.MjModel
+        """The hand's ids in model ``m``: body, mocap, joint addresses, actuators, its geoms, the pads (1 / 2)."""
+        mujoco = self.mj
+        name2id = mujoco.mj_name2id
+        self.hand_body = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_hand")
+        self.mocap_id = int(m.body_mocapid[name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gf_target")])
+        jh = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "gf_hand_joint")
+        self.hand_qadr, self.hand_vadr = int(m.jnt_qposadr[jh]), int(m.jnt_dofadr[jh])
+        fj = [name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"gf_finger_{s}_joint") for s in ("left", "right")]
+        self.finger_qadr = [int(m.jnt_qposadr[j]) for j in fj]
+        self.finger_dof = [int(m.jnt_dofadr[j]) for j in fj]
+        self.act = [name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"gf_finger_{s}_act") for s in ("left", "right")]
+        hand_bodies = {self.hand_body} | {name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"gf_finger_{s}") for s in
+                                          ("left", "right")}
+        self.geom_hand = np.isin(m.geom_bodyid, list(hand_bodies))
+        self.geom_finger = np.zeros(m.ngeom, np.int8)  # 1 left, 2 right
+        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_left")] = 1
+        self.geom_finger[name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gf_finger_right")] = 2
 
     def _protocol(self) -> None:
         """Before the scene settles: the spec's closing force and, for the free-floating protocol, no gravity and no
@@ -327,7 +332,7 @@ class GraspSimulator:
         clear = float(p.approach_clearance)
         if clear > 0:  # contacts are reported (and counted) below this distance: VGN's engine's margin
             m.geom_margin[self.geom_hand] = clear
-            m.pair_margin[:] = clear
+            m.pair_margin[:] = max(clear, float(p.contact_margin))
         try:
             for i in range(n + 1):
                 self._place_hand(position - (1.0 - i / n) * p.pregrasp * z, quat)
@@ -339,7 +344,7 @@ class GraspSimulator:
         finally:
             if clear > 0:
                 m.geom_margin[self.geom_hand] = 0.0
-                m.pair_margin[:] = 0.0
+                m.pair_margin[:] = float(p.contact_margin)
 
     def retreat_direction(self, R: np.ndarray) -> np.ndarray:
         """(3,) world: where the hand moves after closing (:func:`labelers.trial_motion.retreat_direction`)."""

@@ -162,6 +162,9 @@ class PhysicsSpec:
     approach_check : False = ACRONYM's placement: the open hand is put at the grasp, no approach sweep and no contact
         test before closing (the FCL check, e.g. on the true mesh, decides collision; convex parts that overfill a
         thin wall then only push the object a little instead of failing the grasp).
+    contact_margin : m, the pads meet an object this far before its surface (the pad contact pairs' MuJoCo
+        ``margin``: an object that much fatter to the fingers). 0 by default; pybullet pads every convex part with
+        its collision margin, so a VGN-compatible trial may set about 0.0015 (docs/LABELERS.md).
 
     ``retreat: none`` skips the lift (the hand holds still ``hold_time``); ``success_rule: both_fingers`` is
     ACRONYM's: both pads still touch the object at the end (no rise test; ``min_width`` where > 0)."""
@@ -193,6 +196,7 @@ class PhysicsSpec:
     shake_angle: float = 0.35
     grip_force: float = 0.0
     approach_check: bool = True
+    contact_margin: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """All fields, except the trial rules added later (:data:`RULE_DEFAULTS`) where they keep their defaults, so
@@ -204,7 +208,8 @@ class PhysicsSpec:
 #: Trial-rule fields of :class:`PhysicsSpec` and their defaults (left out of ``to_dict`` at these values).
 RULE_DEFAULTS: dict[str, Any] = {"approach_clearance": 0.0, "retreat": "up", "success_rule": "held", "min_width": 0.1,
                                  "gravity": True, "shake_motion": "sideways", "shake_distance": 0.02,
-                                 "shake_angle": 0.35, "grip_force": 0.0, "approach_check": True}
+                                 "shake_angle": 0.35, "grip_force": 0.0, "approach_check": True,
+                                 "contact_margin": 0.0}
 
 
 @dataclass(frozen=True)
@@ -467,6 +472,7 @@ def parse_physics(node: Mapping[str, Any], ctx: Ctx) -> PhysicsSpec:
         "gravity": lambda c, v: c.boolean(v), "shake_motion": _one_of(SHAKE_MOTIONS),
         "shake_distance": _metres(lo_open=False, hi=0.2), "shake_angle": _number(lo=0.0, hi=3.2),
         "grip_force": _number(lo=0.0, hi=1e4), "approach_check": lambda c, v: c.boolean(v),
+        "contact_margin": _metres(lo_open=False, hi=0.005),
     }
     return _parse_fields(PhysicsSpec, node, ctx, checks, default=_metres(hi=2.0))
 

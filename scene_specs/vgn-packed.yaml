@@ -65,6 +65,7 @@ labels:
     # (what VGN's pybullet reports as contact), the hand retreats back along the approach when it came from within
     # 60 deg of straight down (else world-up), and a grasp holds if the hand still touches an object with the
     # fingers open > 10 % (docs/LABELERS.md, "Trial rules")
-    physics: {lift: 0.1, shake: false, approach_clearance: 0.0025, retreat: vgn, success_rule: contact, min_width: 0.1}
+    physics: {lift: 0.1, shake: false, approach_clearance: 0.0025, retreat: vgn, success_rule: contact, min_width: 0.1,
+              contact_margin: 0.0015}  # VGN's pybullet: hulls ~1.5 mm fatter (docs/LABELERS.md)
   suction: {points: 1024, surface: visible, cup: {radius: 0.01}}   # SuctionNet labels on the surface the cameras see
   graspness: true

@@ -633,15 +633,15 @@ def test_registries_hold_the_shipped_variants():
 def test_shipped_specs_hash_as_before():
     """Pinned hashes of the shipped specs (issue 12: ``scenes`` and ``asset_root`` left out, paths by content;
     issue 11: the hold-testing trial, pair-friction analytic labels and cloud sampling change every grasp recipe,
-    then the 2.5 ms trial timestep; issue 28: ACRONYM's free-floating trial on single-object; issue 24: VGN's trial rules and finger torsion on the vgn-* specs; issue 23: GraspNet's force-closure rule on
+    then the 2.5 ms trial timestep; issue 28: ACRONYM's free-floating trial on single-object; issue 24: VGN's trial rules, finger torsion and pybullet's contact margin on the vgn-* specs; issue 23: GraspNet's force-closure rule on
     graspnet-tabletop);
     a change here means datasets made before it are refused as "another spec"."""
     want = {
         "graspnet-tabletop.yaml": "aad232024461622b1c3bd33be524679b868a2428d31d4d1b18e7db49ec998c25",
         "quickstart.yaml": "b34ee062e0d3118ca0db09d73b89b7edc0fd9341ac4fa795d0dad4f3f4c8602d",
         "single-object.yaml": "dd6cb785b1fb31ac528fc2f7cfd5b56a76ec77867c3e300d4f5fa86002fc4196",
-        "vgn-packed.yaml": "75146dca50a27d2a25aaf476d55f3994452a0e177176ac25820597c72714eb2a",
-        "vgn-pile.yaml": "c6e90e34b2242be75781b4cf988814c526398b13cb51e961c15a8453c2f9ef92",
+        "vgn-packed.yaml": "ea998fe8db469fcca6aad10793265d8130865febb42999dd50b6fa49dfad1b8a",
+        "vgn-pile.yaml": "edc1495bcd71c6b5b0d3674afb958b04ff0925bc04003f60135bd3f35de89034",
     }
     root = pathlib.Path(__file__).resolve().parents[2] / "scene_specs"
     got = {name: load_spec(root / name, check_paths=False).content_hash() for name in want}

@@ -95,9 +95,10 @@ def test_vgn_specs_use_vgn_rules_and_finger_torsion():
         s = load_spec(root / f"{name}.yaml")
         p = s.labels.grasps.physics
         assert (p.approach_clearance, p.retreat, p.success_rule, p.min_width) == (0.0025, "vgn", "contact", 0.1)
+        assert p.contact_margin == 0.0015
         assert s.gripper.shape == "franka_panda" and s.gripper.torsional_friction == 0.1
     q = load_spec(root / "quickstart.yaml").labels.grasps.physics
-    assert (q.approach_clearance, q.retreat, q.success_rule) == (0.0, "up", "held")
+    assert (q.approach_clearance, q.retreat, q.success_rule, q.contact_margin) == (0.0, "up", "held", 0.0)
 
 
 def test_finger_torsion_reaches_the_pads(box, franka):
@@ -115,3 +116,19 @@ def test_finger_torsion_reaches_the_pads(box, franka):
 
     assert parse_gripper(gripper_to_dict(g), Ctx(), ".") == g
     assert "torsional_friction" not in franka.to_dict()
+
+
+def test_contact_margin_makes_the_object_fatter_to_the_pads(box, franka):
+    """A 4 cm box closed on across its width: with ``contact_margin`` m the pads stop before its faces, so the held
+    width grows by more than the margin and by at most twice it (one margin per pad), and the grasp still holds;
+    the approach sweep's own clearance does not reset it."""
+    R = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # closing along x, approach straight down
+    widths = {}
+    for m in (0.0, 0.0015, 0.003):
+        sim = GraspSimulator(box, franka, PhysicsSpec(contact_margin=m, approach_clearance=0.0025))
+        res = sim.run(np.array([[0.15, 0.15, 0.04]]), R[None], np.array([0]))  # centre 2 cm below the top
+        assert GraspOutcome(res.outcome[0]) == GraspOutcome.SUCCESS, m
+        assert np.allclose(sim.model.pair_margin, m)  # the sweep's clearance restored it
+        widths[m] = float(res.width[0])
+    for m in (0.0015, 0.003):
+        assert widths[0.0] + m < widths[m] <= widths[0.0] + 2 * m + 1e-4, widths
