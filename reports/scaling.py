@@ -80,14 +80,17 @@ def base_model(label: str) -> str:
 
 
 def by_training_size(rs: ResultSet) -> ResultSet:
-    """``rs`` with each model that was trained on two or more training-set sizes renamed per cell to
-    :func:`size_label` (its rows in the long-form table and its cells); ``rs`` itself when there is none."""
-    sizes: dict[str, dict[str, int]] = {}
+    """``rs`` with a model's cells renamed to :func:`size_label` where that model was trained on two or more
+    training-set sizes for the same test data (the ``dataset_hash`` column: a data-scaling run, pile-100 / pile-300 /
+    pile-1000, scores every size on one test set); a model trained on one size per test set (the reference matrix:
+    300 pile, 300 packed, 100 tabletop scenes) keeps its name. ``rs`` itself when nothing is renamed."""
+    test = dict(zip(rs.table["cell"], rs.table["dataset_hash"], strict=False)) if len(rs.table) else {}
+    sizes: dict[tuple[str, str], dict[str, int]] = {}
     for c in rs.cells:
         n = train_scenes(c, rs)
         if n is not None:
-            sizes.setdefault(str(c.model), {})[c.cell_id] = n
-    label = {cid: size_label(m, n) for m, per in sizes.items() if len(set(per.values())) >= 2
+            sizes.setdefault((str(c.model), str(test.get(c.cell_id, c.dataset))), {})[c.cell_id] = n
+    label = {cid: size_label(m, n) for (m, _), per in sizes.items() if len(set(per.values())) >= 2
              for cid, n in per.items()}
     if not label:
         return rs

@@ -85,3 +85,23 @@ def test_split_sets_give_the_same_scaling(scaling) -> None:
     assert a.sort_values(list(a.columns)).reset_index(drop=True).equals(b.sort_values(list(b.columns)).reset_index(drop=True))
     ax = data_scaling([by_training_size(scaling)]).figures["data_scaling"].axes[0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["100", "300", "1000"]
+
+
+def test_one_size_per_test_set_keeps_the_model_name(tmp_path) -> None:
+    """The reference matrix trains a model on 300 pile and 100 tabletop scenes, each scored on its own test set:
+    two sizes, but one per test set — not a scaling run, so the model keeps one row."""
+    from report_fixtures import MATRIX, _row
+
+    from graspfactory.benchmarks.results import ResultsWriter, cell_id
+
+    w = ResultsWriter.create(str(tmp_path / "r"), matrix=MATRIX, matrix_hash="m1")
+    for ds, n, test_hash in (("pile", 300, "aaaaaaaaaaaa1111"), ("packed", 100, "bbbbbbbbbbbb2222")):
+        cid = cell_id(ds, "cgt", "lite", 0, "clutter_removal")
+        rows = [_row(cid, ds, "cgt", 0, "clutter_removal", "gsr", 0.5)]
+        assert rows[0]["dataset_hash"] == test_hash
+        prov = {"git": "abc123", "train_data_hash": f"{test_hash}-n{n}"}
+        w.write_cell(Cell(cid, ds, "cgt", "lite", 0, "clutter_removal", "ok", wall_s=1.0, provenance=prov), rows)
+    w.consolidate()
+    rs = open_results(str(tmp_path / "r"))
+    assert {train_scenes(c, rs) for c in rs.cells} == {300, 100}
+    assert by_training_size(rs) is rs  # nothing renamed
