@@ -26,8 +26,8 @@ from graspfactory.factory.core.frames import matrix_to_quat_wxyz
 from graspfactory.factory.core.payloads import NEVER_MU, GraspOutcome, ObjectAsset, SceneState
 from graspfactory.labelers.collision import SceneCollider, convex_object, fcl_module, swept_parts
 from graspfactory.labelers.dense import DenseConfig, DenseObjectLabels, HandBoxes, Obstacles, table_hits
-from graspfactory.labelers.dense.config import DEFAULT_CONFIG, cell_rotations, grid_frames
-from graspfactory.labelers.dense.labels import label_object, other_parts, score_cells, world_cell_frames
+from graspfactory.labelers.dense.config import DEFAULT_CONFIG, cell_rotations
+from graspfactory.labelers.dense.labels import label_object, scene_objects, score_cells, world_cell_frames
 from graspfactory.labelers.gripper import GripperSpec, SuctionCupSpec
 from graspfactory.labelers.physics import GraspSimulator
 from graspfactory.labelers.scene import SceneGeometry, table_box
@@ -139,27 +139,17 @@ def scene_collision_masks_reference(labels: Sequence[DenseObjectLabels], state: 
                                     progress: Callable[[int], None] | None = None) -> list[np.ndarray]:
     """:func:`labelers.dense.scene_collision_masks` with every cell of every point tested by
     :func:`hand_hits_reference` and :func:`labelers.dense.table_hits` (the same masks, slower)."""
-    if len(labels) != len(state.assets):
-        raise ValueError(f"scene_collision_masks: {len(labels)} label sets for {len(state.assets)} objects")
     tc, th = table_box(state)
     out = []
-    for k, lab in enumerate(labels):
-        c = lab.config if cfg is None else cfg
-        T = np.asarray(state.T_world_obj[k], float)
-        parts = other_parts(state, k)
-        obstacles = Obstacles.from_parts(parts, c.sample_spacing)
-        boxes = HandBoxes.of(gripper, c.approach)
-        Np, V, A, D = lab.shape
-        ang = np.asarray(lab.angles, float)
-        R0 = grid_frames(V, np.zeros(1))
-        Rw = world_cell_frames(T, lab)
-        dep = np.asarray(lab.depths, float)
-        mask = lab.collision.copy()
-        for i in range(Np):
-            p = lab.points[i].astype(np.float64)
-            h = hand_hits_reference(p, R0, ang, dep, boxes, obstacles) if parts else np.zeros((V, A, D), bool)
+    for o in scene_objects(labels, state, gripper, cfg):
+        Rw = world_cell_frames(o.T, o.lab)
+        mask = o.lab.collision.copy()
+        for i in range(len(mask)):
+            p = o.lab.points[i].astype(np.float64)
+            h = hand_hits_reference(p, o.R0, o.ang, o.dep, o.boxes, o.obstacles) if o.others \
+                else np.zeros(mask.shape[1:], bool)
             if table:
-                h |= table_hits(T[:3, :3] @ p + T[:3, 3], Rw, dep, boxes, tc, th).reshape(V, A, D)
+                h |= table_hits(o.T[:3, :3] @ p + o.T[:3, 3], Rw, o.dep, o.boxes, tc, th).reshape(mask.shape[1:])
             mask[i] |= h
             if progress is not None:
                 progress(1)

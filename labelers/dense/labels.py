@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -177,29 +178,51 @@ def scene_collision_masks(labels: Sequence[DenseObjectLabels], state: SceneState
     on the cells neither the object itself nor the table blocks (``hand_hits(known=...)``), and only when some
     other object's part lies within the hand's reach of the point (the oracle
     :func:`labelers.oracles.scene_collision_masks_reference` tests every cell)."""
-    if len(labels) != len(state.assets):
-        raise ValueError(f"scene_collision_masks: {len(labels)} label sets for {len(state.assets)} objects")
     tc, th = table_box(state)
     out = []
-    for k, lab in enumerate(labels):
-        c = lab.config if cfg is None else cfg
-        T = np.asarray(state.T_world_obj[k], float)
-        parts = other_parts(state, k)
-        obstacles = Obstacles.from_parts(parts, c.sample_spacing)
-        boxes = HandBoxes.of(gripper, c.approach)
-        Np, V, A, D = lab.shape
-        ang = np.asarray(lab.angles, float)
-        R0 = grid_frames(V, np.zeros(1))
-        dep = np.asarray(lab.depths, float)
-        mask = lab.collision.copy()
-        tframes = TableFrames.of(world_cell_frames(T, lab), dep, boxes) if table and Np else None
-        for i in range(Np):
-            p = lab.points[i].astype(np.float64)
+    for o in scene_objects(labels, state, gripper, cfg):
+        mask = o.lab.collision.copy()
+        tframes = TableFrames.of(world_cell_frames(o.T, o.lab), o.dep, o.boxes) if table and len(mask) else None
+        for i in range(len(mask)):
+            p = o.lab.points[i].astype(np.float64)
             if tframes is not None:
-                mask[i] |= table_hits_of(T[:3, :3] @ p + T[:3, 3], tframes, tc, th).reshape(V, A, D)
-            if parts:
-                mask[i] = hand_hits(p, R0, ang, dep, boxes, obstacles, known=mask[i])
+                mask[i] |= table_hits_of(o.T[:3, :3] @ p + o.T[:3, 3], tframes, tc, th).reshape(mask.shape[1:])
+            if o.others:
+                mask[i] = hand_hits(p, o.R0, o.ang, o.dep, o.boxes, o.obstacles, known=mask[i])
             if progress is not None:
                 progress(1)
         out.append(mask)
+    return out
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """What the scene collision test needs of object k: its labels ``lab``, pose ``T`` (4, 4) world, whether other
+    objects exist (``others``) and their convex parts as ``obstacles``, the hand ``boxes``, the grid's base frames
+    ``R0`` (V, 3, 3), angles ``ang`` (A,) rad and depths ``dep`` (D,) m."""
+
+    lab: DenseObjectLabels
+    T: np.ndarray
+    others: bool
+    obstacles: Obstacles
+    boxes: HandBoxes
+    R0: np.ndarray
+    ang: np.ndarray
+    dep: np.ndarray
+
+
+def scene_objects(labels: Sequence[DenseObjectLabels], state: SceneState, gripper: GripperSpec,
+                  cfg: DenseConfig | None = None) -> list[SceneObject]:
+    """One :class:`SceneObject` per object of ``state`` (``labels[k]`` its dense labels; ``cfg`` the collision
+    settings, default each label's own): the set-up :func:`scene_collision_masks` and its oracle share."""
+    if len(labels) != len(state.assets):
+        raise ValueError(f"scene_collision_masks: {len(labels)} label sets for {len(state.assets)} objects")
+    out = []
+    for k, lab in enumerate(labels):
+        c = lab.config if cfg is None else cfg
+        parts = other_parts(state, k)
+        out.append(SceneObject(lab, np.asarray(state.T_world_obj[k], float), bool(parts),
+                               Obstacles.from_parts(parts, c.sample_spacing), HandBoxes.of(gripper, c.approach),
+                               grid_frames(lab.shape[1], np.zeros(1)), np.asarray(lab.angles, float),
+                               np.asarray(lab.depths, float)))
     return out
