@@ -163,7 +163,7 @@ class _SuctionAPBase(ABC):
         return self.selection(p)
 
     def begin(self, record: SceneRecord) -> None:
-        self.record = record
+        """Nothing to build per record for suctionnetAPI's judge (its scene is per view)."""
 
     def wants(self, view: View) -> bool:
         return True
@@ -220,7 +220,6 @@ class SuctionCupAP(_SuctionAPBase):
     metrics: ClassVar[tuple[MetricInfo, ...]] = _metrics("suction_cup_ap", "the labelers' cup model")
 
     def begin(self, record: SceneRecord) -> None:
-        super().begin(record)
         self.judge = SceneJudge(record.scene, self.gripper)
 
     def score(self, view: View, suction: SuctionPredictions) -> tuple[np.ndarray, pd.DataFrame]:
