@@ -162,9 +162,6 @@ class _SuctionAPBase(ABC):
         self.ranked: list[pd.DataFrame] = []
         return self.selection(p)
 
-    def begin(self, record: SceneRecord) -> None:
-        """Nothing to build per record for suctionnetAPI's judge (its scene is per view)."""
-
     def wants(self, view: View) -> bool:
         return True
 
@@ -205,6 +202,9 @@ class SuctionAP(_SuctionAPBase):
 
     name: ClassVar[str] = "suction_ap"
     metrics: ClassVar[tuple[MetricInfo, ...]] = _metrics("suction_ap", "suctionnetAPI's judge")
+
+    def begin(self, record: SceneRecord) -> None:
+        """Nothing to build per record: the judge's scene is per view (its camera frame)."""
 
     def score(self, view: View, suction: SuctionPredictions) -> tuple[np.ndarray, pd.DataFrame]:
         rec = view.record
